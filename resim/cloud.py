@@ -1,0 +1,163 @@
+"""The particle cloud: points, volumes, boundary tags and neighbour lists.
+
+A :class:`Cloud` is immutable data. Generators live in :mod:`resim.cloud_generators`.
+
+Data contract (N particles in d = 1, 2 or 3 dimensions):
+
+========================  =========  ==========================================
+field                     shape      meaning
+========================  =========  ==========================================
+``points``                (N, d)     particle positions [m]
+``volumes``               (N,)       particle volumes V_I [m**d]
+``spacing``               scalar     nominal particle spacing dx [m]
+``smoothing``             scalar     smoothing length h = c * dx [m]
+``boundary_normals``      (N, d)     outward unit normal, zero for interior
+``boundary_areas``        (N,)       boundary area carried by the particle
+                                     [m**(d-1)], zero for interior particles
+``region``                (N,)       integer material label (0 = background)
+``interface``             (N,)       True for particles on a material interface
+``neighbour_offsets``     (N + 1,)   CSR offsets into ``neighbour_indices``
+``neighbour_indices``     (P,)       neighbours J != I with |r_J - r_I| < 2h,
+                                     ascending within each particle
+========================  =========  ==========================================
+"""
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .kernel import SUPPORT_RATIO
+
+DUPLICATE_TOLERANCE = 1e-9
+"""Two particles closer than this fraction of the spacing are duplicates."""
+
+
+@dataclass(frozen=True, eq=False)
+class Cloud:
+    """A particle cloud with its neighbour lists (see the module docstring)."""
+
+    points: np.ndarray
+    volumes: np.ndarray
+    spacing: float
+    smoothing: float
+    boundary_normals: np.ndarray
+    boundary_areas: np.ndarray
+    region: np.ndarray
+    interface: np.ndarray
+    neighbour_offsets: np.ndarray = field(repr=False)
+    neighbour_indices: np.ndarray = field(repr=False)
+
+    @property
+    def n_particles(self):
+        return self.points.shape[0]
+
+    @property
+    def dimension(self):
+        return self.points.shape[1]
+
+    @property
+    def boundary_mask(self):
+        """(N,) True for particles that carry a piece of the outer boundary."""
+        return self.boundary_areas > 0.0
+
+    @property
+    def smoothing_ratio(self):
+        """c = h / dx."""
+        return self.smoothing / self.spacing
+
+    @property
+    def n_pairs(self):
+        """Number of directed neighbour pairs (I, J), J != I."""
+        return self.neighbour_indices.shape[0]
+
+    def neighbour_counts(self):
+        """(N,) number of neighbours of each particle."""
+        return np.diff(self.neighbour_offsets)
+
+    def with_smoothing_ratio(self, smoothing_ratio):
+        """A new cloud with h = smoothing_ratio * spacing and fresh neighbour lists."""
+        return build_cloud(
+            self.points, self.volumes, self.spacing, smoothing_ratio,
+            boundary_normals=self.boundary_normals, boundary_areas=self.boundary_areas,
+            region=self.region, interface=self.interface,
+        )
+
+    def with_volumes(self, volumes):
+        """A new cloud with other particle volumes (same neighbours)."""
+        volumes = _checked_volumes(volumes, self.n_particles)
+        return replace(self, volumes=volumes)
+
+
+def build_cloud(points, volumes, spacing, smoothing_ratio, *, boundary_normals=None,
+                boundary_areas=None, region=None, interface=None):
+    """Validate the arrays of a cloud and find its neighbours.
+
+    points (N, d) [m]; volumes (N,) [m**d]; spacing [m]; smoothing_ratio c = h/dx;
+    boundary_normals (N, d), boundary_areas (N,), region (N,), interface (N,)
+    default to an all-interior cloud of one material.
+    """
+    points = np.ascontiguousarray(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] not in (1, 2, 3) or points.shape[0] < 2:
+        raise ValueError(f"points must have shape (N, d) with N >= 2 and d in 1, 2, 3; got {points.shape}")
+    if not np.all(np.isfinite(points)):
+        bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
+        raise ValueError(f"points[{bad}] is not finite: {points[bad]}")
+    n_particles, dimension = points.shape
+    if not (np.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"spacing must be a positive length, got {spacing}")
+    if not (np.isfinite(smoothing_ratio) and smoothing_ratio > 0):
+        raise ValueError(f"smoothing ratio c = h/spacing must be positive, got {smoothing_ratio}")
+    volumes = _checked_volumes(volumes, n_particles)
+    normals = _optional(boundary_normals, (n_particles, dimension), 0.0, "boundary_normals", float)
+    areas = _optional(boundary_areas, (n_particles,), 0.0, "boundary_areas", float)
+    region = _optional(region, (n_particles,), 0, "region", np.int64)
+    interface = _optional(interface, (n_particles,), False, "interface", bool)
+    smoothing = float(smoothing_ratio) * float(spacing)
+    tree = cKDTree(points)
+    _reject_duplicates(tree, spacing)
+    offsets, indices = neighbour_lists(tree, n_particles, SUPPORT_RATIO * smoothing)
+    return Cloud(points, volumes, float(spacing), smoothing, normals, areas, region,
+                 interface, offsets, indices)
+
+
+def neighbour_lists(tree, n_particles, radius):
+    """CSR neighbour lists (offsets (N+1,), indices (P,)) of all pairs closer than radius."""
+    pairs = tree.query_pairs(radius * (1.0 - 1e-12), output_type="ndarray")
+    rows = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    cols = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    order = np.lexsort((cols, rows))
+    indices = cols[order].astype(np.int64)
+    counts = np.bincount(rows, minlength=n_particles)
+    offsets = np.zeros(n_particles + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    return offsets, indices
+
+
+def _reject_duplicates(tree, spacing):
+    close = tree.query_pairs(DUPLICATE_TOLERANCE * spacing, output_type="ndarray")
+    if close.shape[0]:
+        i, j = (int(v) for v in close[0])
+        raise ValueError(
+            f"duplicate points: particles {i} and {j} coincide (closer than "
+            f"{DUPLICATE_TOLERANCE:g} x spacing); {close.shape[0]} such pair(s) in all. "
+            "Remove the duplicates before building the cloud.")
+
+
+def _checked_volumes(volumes, n_particles):
+    volumes = np.ascontiguousarray(volumes, dtype=float)
+    if volumes.shape != (n_particles,):
+        raise ValueError(f"volumes must have shape ({n_particles},), got {volumes.shape}")
+    if not np.all(np.isfinite(volumes) & (volumes > 0)):
+        bad = int(np.flatnonzero(~(np.isfinite(volumes) & (volumes > 0)))[0])
+        raise ValueError(f"volumes must be positive and finite; volumes[{bad}] = {volumes[bad]}")
+    return volumes
+
+
+def _optional(value, shape, fill, name, dtype):
+    if value is None:
+        return np.full(shape, fill, dtype=dtype)
+    array = np.ascontiguousarray(value, dtype=dtype)
+    if array.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
+    return array

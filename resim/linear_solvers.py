@@ -1,0 +1,121 @@
+"""Linear solvers for the (non-symmetric) meshless pressure systems.
+
+=================  ==========================================================
+name               method
+=================  ==========================================================
+``direct``         sparse LU (SuperLU through scipy)
+``gmres-amg``      restarted GMRES, smoothed-aggregation AMG preconditioner (pyamg)
+``bicgstab-amg``   BiCGSTAB, the same AMG preconditioner
+``gmres-ilu``      restarted GMRES, incomplete-LU preconditioner (scipy spilu)
+``bicgstab-ilu``   BiCGSTAB, incomplete-LU preconditioner
+``auto``           ``direct`` up to :data:`DIRECT_LIMIT` unknowns, else ``gmres-amg``
+=================  ==========================================================
+
+Every solve returns the solution and a :class:`LinearSolveInfo` (method,
+iterations, relative residual, setup and solve seconds). An iterative solve
+that does not reach its tolerance raises :class:`LinearSolverError`.
+"""
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+DIRECT_LIMIT = 40_000
+"""Largest system solved directly by ``auto`` (measured crossover, see benchmarks)."""
+
+SOLVERS = ("auto", "direct", "gmres-amg", "bicgstab-amg", "gmres-ilu", "bicgstab-ilu")
+
+
+class LinearSolverError(RuntimeError):
+    """An iterative solve failed to reach its tolerance."""
+
+
+@dataclass
+class LinearSolveInfo:
+    """What one linear solve did."""
+
+    method: str
+    iterations: int
+    residual: float
+    setup_seconds: float
+    solve_seconds: float
+
+
+def check_solver_name(method):
+    """Raise ValueError for an unknown solver name."""
+    if method not in SOLVERS:
+        raise ValueError(f"unknown linear solver {method!r}; valid solvers: {', '.join(SOLVERS)}")
+
+
+def choose_solver(method, n_unknowns):
+    """Resolve ``auto`` by size; validate other names."""
+    check_solver_name(method)
+    if method != "auto":
+        return method
+    return "direct" if n_unknowns <= DIRECT_LIMIT else "gmres-amg"
+
+
+def solve_linear(matrix, rhs, method="auto", *, rtol=1e-10, x0=None, max_iterations=500):
+    """Solve matrix (n, n) x = rhs (n,); returns (x (n,), LinearSolveInfo)."""
+    matrix = sp.csr_matrix(matrix)
+    method = choose_solver(method, matrix.shape[0])
+    start = time.perf_counter()
+    if method == "direct":
+        factor = spla.splu(matrix.tocsc())
+        setup = time.perf_counter() - start
+        x = factor.solve(rhs)
+        info_iterations = 1
+    else:
+        preconditioner = make_preconditioner(matrix, method.split("-")[1])
+        setup = time.perf_counter() - start
+        x, info_iterations = _krylov(matrix, rhs, preconditioner, method.split("-")[0],
+                                     rtol, x0, max_iterations)
+    elapsed = time.perf_counter() - start - setup
+    residual = _relative_residual(matrix, x, rhs)
+    if method != "direct" and not residual <= 10 * rtol:
+        raise LinearSolverError(
+            f"{method} stopped at relative residual {residual:.3g} after {info_iterations} "
+            f"iterations (tolerance {rtol:g}); try solver 'direct' or a smaller system")
+    return x, LinearSolveInfo(method, info_iterations, residual, setup, elapsed)
+
+
+def make_preconditioner(matrix, kind):
+    """A LinearOperator approximating matrix^-1: kind "amg" or "ilu"."""
+    if kind == "amg":
+        import pyamg
+
+        hierarchy = pyamg.smoothed_aggregation_solver(
+            matrix, symmetry="nonsymmetric", strength=("symmetric", {"theta": 0.0}),
+            smooth=("energy", {"krylov": "gmres", "degree": 2}), max_coarse=500,
+            presmoother=("gauss_seidel_nr", {"sweep": "symmetric"}),
+            postsmoother=("gauss_seidel_nr", {"sweep": "symmetric"}))
+        return hierarchy.aspreconditioner(cycle="V")
+    if kind == "ilu":
+        factor = spla.spilu(matrix.tocsc(), drop_tol=1e-5, fill_factor=10)
+        return spla.LinearOperator(matrix.shape, factor.solve)
+    raise ValueError(f"unknown preconditioner {kind!r}; valid: 'amg', 'ilu'")
+
+
+def _krylov(matrix, rhs, preconditioner, kind, rtol, x0, max_iterations):
+    count = [0]
+
+    def callback(_):
+        count[0] += 1
+
+    if kind == "gmres":
+        x, _ = spla.gmres(matrix, rhs, x0=x0, rtol=rtol, atol=0.0, restart=50,
+                          maxiter=max_iterations, M=preconditioner, callback=callback,
+                          callback_type="pr_norm")
+    else:
+        x, _ = spla.bicgstab(matrix, rhs, x0=x0, rtol=rtol, atol=0.0,
+                             maxiter=max_iterations, M=preconditioner, callback=callback)
+    return x, count[0]
+
+
+def _relative_residual(matrix, x, rhs):
+    scale = np.linalg.norm(rhs)
+    residual = np.linalg.norm(matrix @ x - rhs)
+    return residual / scale if scale > 0 else residual

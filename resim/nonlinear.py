@@ -1,0 +1,148 @@
+"""Picard and Newton iterations for a pressure-dependent mobility M(r, p).
+
+Both work on a *problem*: ``problem.linear_system(x) -> (A (n, n), b (n,))`` gives
+the system frozen at the unknowns x, so the residual is ``R(x) = A(x) x - b(x)``.
+
+* Picard: ``x <- A(x)^-1 b(x)``.
+* Newton: Jacobian-free Newton-Krylov. The Jacobian-vector product is the
+  directional difference of R; GMRES solves the Newton system, preconditioned
+  by the frozen (Picard) matrix A(x). Each step is damped by backtracking until
+  ||R|| decreases (Armijo, factors 1, 1/2, ... 1/64); a step that cannot reduce
+  the residual is replaced by a Picard step and recorded as a fallback.
+
+Both record iterations, residual history (||R|| / ||b||) and linear iterations,
+and raise :class:`NonlinearSolverError` when they do not converge.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from .linear_solvers import choose_solver, make_preconditioner, solve_linear
+
+METHODS = ("picard", "newton")
+
+
+class NonlinearSolverError(RuntimeError):
+    """A nonlinear iteration did not converge; ``info`` holds its history."""
+
+    def __init__(self, message, info):
+        super().__init__(message)
+        self.info = info
+
+
+@dataclass
+class NonlinearInfo:
+    """History of a Picard or Newton iteration."""
+
+    method: str
+    iterations: int = 0
+    residual_history: list = field(default_factory=list)
+    step_lengths: list = field(default_factory=list)
+    fallbacks: int = 0
+    linear_iterations: int = 0
+    converged: bool = False
+
+
+def check_method(method):
+    if method not in METHODS:
+        raise ValueError(f"unknown nonlinear method {method!r}; valid: {', '.join(METHODS)}")
+
+
+def picard(problem, x, *, rtol=1e-10, max_iterations=100, linear_solver="auto"):
+    """Picard iteration from x (n,); returns (x, NonlinearInfo)."""
+    info = NonlinearInfo("picard")
+    matrix, rhs = problem.linear_system(x)
+    info.residual_history.append(_relative(matrix, rhs, x))
+    while info.residual_history[-1] > rtol:
+        if info.iterations >= max_iterations:
+            _fail(info, max_iterations)
+        x, linear = solve_linear(matrix, rhs, linear_solver, rtol=min(1e-12, rtol * 1e-2))
+        info.linear_iterations += linear.iterations
+        info.iterations += 1
+        matrix, rhs = problem.linear_system(x)
+        info.residual_history.append(_relative(matrix, rhs, x))
+    info.converged = True
+    return x, info
+
+
+def newton(problem, x, *, rtol=1e-10, max_iterations=50, linear_solver="auto"):
+    """Damped Jacobian-free Newton-Krylov from x (n,); returns (x, NonlinearInfo)."""
+    info = NonlinearInfo("newton")
+    matrix, rhs = problem.linear_system(x)
+    residual = matrix @ x - rhs
+    scale = max(np.linalg.norm(rhs), 1e-300)
+    info.residual_history.append(np.linalg.norm(residual) / scale)
+    while info.residual_history[-1] > rtol:
+        if info.iterations >= max_iterations:
+            _fail(info, max_iterations)
+        step, iterations = _newton_step(problem, x, matrix, residual, linear_solver,
+                                        forcing=min(1e-2, info.residual_history[-1]))
+        info.linear_iterations += iterations
+        x, matrix, rhs, residual, length = _line_search(problem, x, step, residual, scale)
+        if length == 0.0:
+            x, linear = solve_linear(matrix, rhs, linear_solver, rtol=1e-12)
+            info.linear_iterations += linear.iterations
+            info.fallbacks += 1
+            matrix, rhs = problem.linear_system(x)
+            residual = matrix @ x - rhs
+        info.step_lengths.append(length)
+        info.iterations += 1
+        info.residual_history.append(np.linalg.norm(residual) / scale)
+    info.converged = True
+    return x, info
+
+
+def _newton_step(problem, x, matrix, residual, linear_solver, forcing):
+    """Solve J step = -R by GMRES with J v = (R(x + e v) - R(x)) / e."""
+    n = x.size
+
+    def jacobian_vector(v):
+        norm = np.linalg.norm(v)
+        if norm == 0.0:
+            return np.zeros(n)
+        epsilon = np.sqrt(np.finfo(float).eps) * (1.0 + np.linalg.norm(x)) / norm
+        a, b = problem.linear_system(x + epsilon * v)
+        return ((a @ (x + epsilon * v) - b) - residual) / epsilon
+
+    operator = spla.LinearOperator((n, n), jacobian_vector)
+    method = choose_solver(linear_solver, n)
+    if method == "direct":
+        factor = spla.splu(matrix.tocsc())
+        preconditioner = spla.LinearOperator((n, n), factor.solve)
+    else:
+        preconditioner = make_preconditioner(matrix, method.split("-")[1])
+    count = [0]
+    step, _ = spla.gmres(operator, -residual, rtol=forcing, atol=0.0, restart=30, maxiter=10,
+                         M=preconditioner, callback=lambda _: count.__setitem__(0, count[0] + 1),
+                         callback_type="pr_norm")
+    return step, count[0]
+
+
+def _line_search(problem, x, step, residual, scale):
+    """Backtrack until ||R|| decreases; length 0 means no factor worked."""
+    norm = np.linalg.norm(residual)
+    for length in (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625):
+        trial = x + length * step
+        try:
+            matrix, rhs = problem.linear_system(trial)
+        except ValueError:  # the mobility is not admissible at the trial pressure
+            continue
+        trial_residual = matrix @ trial - rhs
+        if np.all(np.isfinite(trial_residual)) and \
+                np.linalg.norm(trial_residual) <= (1.0 - 1e-4 * length) * norm:
+            return trial, matrix, rhs, trial_residual, length
+    matrix, rhs = problem.linear_system(x)
+    return x, matrix, rhs, residual, 0.0
+
+
+def _relative(matrix, rhs, x):
+    return np.linalg.norm(matrix @ x - rhs) / max(np.linalg.norm(rhs), 1e-300)
+
+
+def _fail(info, max_iterations):
+    raise NonlinearSolverError(
+        f"{info.method} did not converge in {max_iterations} iterations: relative residual "
+        f"{info.residual_history[-1]:.3g} (history {['%.2g' % r for r in info.residual_history[-5:]]})",
+        info)

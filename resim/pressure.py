@@ -1,0 +1,129 @@
+"""Pressure-only mode: ``solve_pressure``, the verification mode's public contract."""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .boundary import parse_dirichlet, parse_flux_boundary
+from .cloud import Cloud
+from .cloud_generators import DEFAULT_SMOOTHING_RATIO, cloud_from_points
+from .linear_solvers import check_solver_name, solve_linear
+from .mobility import is_pressure_dependent, tensor_field
+from .nonlinear import check_method, newton, picard
+from .pressure_system import PressureSystem
+
+
+@dataclass
+class PressureSolveInfo:
+    """What a pressure solve did: timings [s], solver reports, fallbacks."""
+
+    scheme: str
+    n_particles: int
+    nnz: int
+    setup_seconds: float = 0.0
+    assembly_seconds: float = 0.0
+    solve_seconds: float = 0.0
+    linear: object = None
+    nonlinear: object = None
+    fallback_particles: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    datum_multiplier: float = 0.0
+
+
+class FrozenMobilityProblem:
+    """Adapter for :mod:`resim.nonlinear`: the linear system with M frozen at x."""
+
+    def __init__(self, system, mobility, source):
+        self.system, self.mobility, self.source = system, mobility, source
+
+    def linear_system(self, unknowns):
+        pressure = self.system.expand(unknowns)
+        tensor = tensor_field(self.mobility, self.system.cloud.points, pressure)
+        return self.system.reduced(tensor, self.source)
+
+
+def solve_pressure(points, mobility, *, dirichlet=None, neumann=None, source=None,
+                   scheme="default", smoothing=None, volumes=None, solver="auto",
+                   nonlinear="newton", rtol=1e-10, initial=None, return_info=False):
+    """Solve -div(M grad p) = g on a particle cloud; returns the pressures (N,).
+
+    points: (N, d) positions [m] (or a :class:`resim.Cloud`); mobility: (d, d), (N, d, d)
+    or ``mobility(points, p) -> (N, d, d)`` [m**2/(Pa s)]; dirichlet: (mask (N,), values (k,))
+    [Pa]; neumann: (mask (N,), outward normals (k, d), outward flux -(M grad p).n (k,)) [m/s];
+    source: g per unit volume (N,) [1/s]; scheme: "scalar", "split", "tensor", "consistent"
+    or "default"; smoothing: the ratio c = h/spacing; volumes: (N,) [m**d].
+    Extras: solver (see :mod:`resim.linear_solvers`), nonlinear "newton" or "picard",
+    rtol, initial pressure guess (N,), return_info -> (pressure, PressureSolveInfo).
+    Without any Dirichlet particle the solution has zero volume-weighted mean.
+    """
+    check_solver_name(solver)
+    check_method(nonlinear)
+    start = time.perf_counter()
+    cloud = _cloud(points, smoothing, volumes, neumann)
+    n = cloud.n_particles
+    source = _source(source, n)
+    system = PressureSystem(cloud, scheme, parse_dirichlet(dirichlet, n),
+                            parse_flux_boundary(neumann, cloud))
+    system.check_balance(source)
+    info = PressureSolveInfo(system.scheme.name, n, system.scheme.nnz,
+                             setup_seconds=time.perf_counter() - start,
+                             fallback_particles=np.flatnonzero(system.scheme.fallback))
+    if is_pressure_dependent(mobility):
+        pressure = _solve_nonlinear(system, mobility, source, nonlinear, solver, rtol, initial, info)
+    else:
+        pressure = _solve_linear(system, tensor_field(mobility, cloud.points), source, solver,
+                                 rtol, info)
+    return (pressure, info) if return_info else pressure
+
+
+def _solve_linear(system, tensor, source, solver, rtol, info):
+    start = time.perf_counter()
+    matrix, rhs = system.reduced(tensor, source)
+    info.assembly_seconds = time.perf_counter() - start
+    unknowns, info.linear = solve_linear(matrix, rhs, solver, rtol=rtol)
+    info.solve_seconds = info.linear.setup_seconds + info.linear.solve_seconds
+    if not system.has_datum:
+        info.datum_multiplier = float(unknowns[-1])
+    return system.expand(unknowns)
+
+
+def _solve_nonlinear(system, mobility, source, method, solver, rtol, initial, info):
+    problem = FrozenMobilityProblem(system, mobility, source)
+    start = time.perf_counter()
+    guess = system.reduce(np.zeros(system.n_particles) if initial is None
+                          else _source(initial, system.n_particles))
+    iterate = newton if method == "newton" else picard
+    unknowns, info.nonlinear = iterate(problem, guess, rtol=rtol, linear_solver=solver)
+    info.solve_seconds = time.perf_counter() - start
+    return system.expand(unknowns)
+
+
+def _cloud(points, smoothing, volumes, neumann):
+    if isinstance(points, Cloud):
+        cloud = points
+        if smoothing is not None and smoothing != cloud.smoothing_ratio:
+            cloud = cloud.with_smoothing_ratio(smoothing)
+        return cloud if volumes is None else cloud.with_volumes(volumes)
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2:
+        raise ValueError(f"points must have shape (N, d), got {points.shape}")
+    mask, normals = None, None
+    if neumann is not None and isinstance(neumann, (tuple, list)) and len(neumann) == 3:
+        mask = np.asarray(neumann[0])
+        normals = neumann[1] if mask.dtype == bool and mask.shape == (points.shape[0],) else None
+        mask = mask if normals is not None else None
+    return cloud_from_points(points, mask, volumes=volumes, boundary_normals=normals,
+                             smoothing_ratio=DEFAULT_SMOOTHING_RATIO if smoothing is None else smoothing)
+
+
+def _source(source, n):
+    if source is None:
+        return np.zeros(n)
+    values = np.asarray(source, dtype=float)
+    if values.ndim == 0:
+        values = np.full(n, float(values))
+    if values.shape != (n,):
+        raise ValueError(f"source must have shape ({n},), one value per particle; got {values.shape}")
+    if not np.all(np.isfinite(values)):
+        raise ValueError("source must be finite")
+    return values

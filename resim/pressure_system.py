@@ -1,0 +1,132 @@
+"""The discrete pressure equation -div(M grad p) = g on a cloud, with its boundary conditions.
+
+A :class:`PressureSystem` is built once per cloud, scheme and boundary set: it
+holds the scheme (pattern and geometry), the selection of the free unknowns
+(Dirichlet particles are eliminated) and, when no particle has a prescribed
+pressure, the zero-mean datum. :meth:`PressureSystem.reduced` refills the values
+for a mobility field and returns the linear system in the free unknowns.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+
+from .boundary import Dirichlet, FluxBoundary
+from .mobility import check_isotropic
+from .pair_geometry import pair_geometry
+from .schemes import scheme_class
+
+BALANCE_TOLERANCE = 1e-2
+"""Largest relative imbalance of sources and boundary fluxes accepted without a datum."""
+
+
+class PressureSystem:
+    """Pressure equation on ``cloud`` with ``scheme``, Dirichlet set and flux boundary."""
+
+    def __init__(self, cloud, scheme="default", dirichlet=None, flux=None):
+        n, d = cloud.n_particles, cloud.dimension
+        self.cloud = cloud
+        self.dirichlet = dirichlet or Dirichlet(np.zeros(n, bool), np.zeros(n))
+        self.flux = flux or FluxBoundary(np.zeros(n, bool), np.zeros((n, d)), np.zeros(n), np.zeros(n))
+        overlap = self.dirichlet.mask & self.flux.mask
+        if overlap.any():
+            raise ValueError(f"particle {int(np.flatnonzero(overlap)[0])} has both a prescribed "
+                             "pressure and a prescribed flux; give it one condition")
+        self.scheme = _build_scheme(scheme_class(scheme), cloud)
+        self.free = np.flatnonzero(~self.dirichlet.mask)
+        self.has_datum = bool(self.dirichlet.mask.any())
+        self._selection = _free_selection(self.scheme, self.dirichlet.mask)
+
+    @property
+    def n_particles(self):
+        return self.cloud.n_particles
+
+    def full_matrix(self, tensor):
+        """S (N, N): the scheme's system matrix for the mobility tensor (N, d, d)."""
+        if self.scheme.isotropic_only:
+            check_isotropic(tensor, self.scheme.name)
+        return self.scheme.matrix(self.scheme.fill(tensor, self.flux))
+
+    def full_rhs(self, source):
+        """(N,) right-hand side of every row before Dirichlet elimination."""
+        rhs = np.array(source, dtype=float, copy=True)
+        rows = self.flux.rows
+        if self.scheme.uses_gradient_boundary_rows():
+            rhs[rows] = self.flux.rhs_terms()[rows]
+        else:
+            rhs[rows] -= self.flux.rhs_terms()[rows]
+        return rhs
+
+    def reduced(self, tensor, source):
+        """(A, b) of the system in the free unknowns (bordered by the datum if needed)."""
+        matrix = self.full_matrix(tensor)
+        rhs = self.full_rhs(source) - matrix @ self.dirichlet.values
+        rhs = rhs[self.free]
+        indptr, indices, positions = self._selection
+        n_free = self.free.size
+        reduced = sp.csr_matrix((matrix.data[positions], indices, indptr), shape=(n_free, n_free))
+        if self.has_datum:
+            return reduced, rhs
+        return self._bordered(reduced, rhs)
+
+    def expand(self, unknowns):
+        """Full (N,) pressure from the reduced unknowns."""
+        pressure = self.dirichlet.values.copy()
+        pressure[self.free] = unknowns[: self.free.size]
+        return pressure
+
+    def reduce(self, pressure):
+        """Reduced unknowns from a full (N,) pressure (datum multiplier zero)."""
+        unknowns = pressure[self.free]
+        return unknowns if self.has_datum else np.append(unknowns, 0.0)
+
+    def check_balance(self, source):
+        """Without a datum, raise ValueError unless sources and boundary fluxes balance."""
+        if self.has_datum:
+            return
+        volumes, areas = self.cloud.volumes, self.flux.area_per_volume * self.cloud.volumes
+        injected = volumes @ source
+        outflow = areas @ self.flux.flux
+        scale = max(volumes @ np.abs(source), areas @ np.abs(self.flux.flux), 1e-300)
+        if abs(injected - outflow) > BALANCE_TOLERANCE * scale:
+            raise ValueError(
+                "no particle has a prescribed pressure, so the sources must balance the boundary "
+                f"outflow: sum V g = {injected:.6g} but the outward boundary flux is {outflow:.6g} "
+                f"(relative imbalance {abs(injected - outflow) / scale:.3g} > {BALANCE_TOLERANCE:g}). "
+                "Balance them, or fix the pressure somewhere with dirichlet=(mask, values).")
+
+    def _bordered(self, matrix, rhs):
+        """[[S, c], [r^T, 0]]: zero volume-weighted mean pressure; c absorbs the discrete imbalance."""
+        volumes = self.cloud.volumes
+        scale = float(np.abs(matrix.diagonal()).mean())
+        column = sp.csr_matrix(scale * volumes[:, None] / volumes.mean())
+        row = sp.csr_matrix(scale * volumes[None, :] / volumes.mean())
+        bordered = sp.bmat([[matrix, column], [row, None]], format="csr")
+        return bordered, np.append(rhs, 0.0)
+
+
+def _build_scheme(cls, cloud):
+    counts = cloud.neighbour_counts()
+    minimum = cls.required_neighbours(cloud.dimension)
+    few = np.flatnonzero(counts < minimum)
+    if few.size:
+        i = int(few[0])
+        raise ValueError(
+            f"particle {i} at {cloud.points[i].tolist()} has {int(counts[i])} neighbours within the "
+            f"support 2h = {2 * cloud.smoothing:.4g} m, fewer than the {minimum} that scheme "
+            f"{cls.name!r} needs in {cloud.dimension}D ({few.size} such particle(s)); increase the "
+            f"smoothing ratio c = h/spacing (now {cloud.smoothing_ratio:.3g})")
+    return cls(cloud, pair_geometry(cloud))
+
+
+def _free_selection(scheme, fixed):
+    """CSR (indptr, indices) of S restricted to free rows and columns, and data positions."""
+    n = fixed.size
+    rows = np.repeat(np.arange(n), np.diff(scheme.indptr))
+    keep = ~fixed[rows] & ~fixed[scheme.indices]
+    renumber = np.cumsum(~fixed) - 1
+    positions = np.flatnonzero(keep)
+    indices = renumber[scheme.indices[positions]]
+    counts = np.bincount(renumber[rows[positions]], minlength=int((~fixed).sum()))
+    indptr = np.zeros(counts.size + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    return indptr, indices, positions

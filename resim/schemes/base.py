@@ -1,0 +1,52 @@
+"""What every meshless scheme shares: a pattern built once, values refilled.
+
+A scheme turns a mobility tensor field (N, d, d) into the values of the system
+matrix ``S`` on a fixed CSR pattern, where ``S p = rhs`` is the discrete
+``-div(M grad p) = g`` (rows of particles with a prescribed flux are the
+scheme's boundary rows). The pattern, the positions of pairs and diagonals in
+it and all geometry are computed once in ``__init__``; :meth:`fill` only
+computes values.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..sparsity import locate_one_ring
+
+
+class Scheme:
+    """Base class: subclasses set ``name``, ``stencil`` and implement :meth:`fill`."""
+
+    name = "abstract"
+    stencil = "one-ring"
+    isotropic_only = False
+
+    @classmethod
+    def required_neighbours(cls, dimension):
+        """Fewest neighbours a particle needs: d, so that A_I can be regular."""
+        return dimension
+
+    def __init__(self, cloud, geometry, pattern):
+        self.cloud = cloud
+        self.geometry = geometry
+        self.indptr, self.indices = pattern
+        self.pair_position, self.diagonal_position = locate_one_ring(
+            self.indptr, self.indices, cloud.neighbour_offsets, cloud.neighbour_indices)
+        self.fallback = geometry.singular
+
+    @property
+    def nnz(self):
+        return self.indices.shape[0]
+
+    def fill(self, tensor, boundary):
+        """Values (nnz,) of S for the mobility tensor (N, d, d) and the boundary rows."""
+        raise NotImplementedError
+
+    def matrix(self, data):
+        """The CSR matrix S (N, N) with the given values on the scheme's pattern."""
+        n = self.cloud.n_particles
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(n, n))
+
+    def uses_gradient_boundary_rows(self):
+        """True when prescribed-flux particles get gradient rows (else balance rows)."""
+        return True

@@ -1,0 +1,58 @@
+"""Sparsity patterns of the meshless operators, built once per cloud.
+
+A pattern is a CSR structure ``(indptr (N+1,), indices (nnz,))`` with sorted
+column indices. Schemes refill only the values (``data (nnz,)``) when the
+mobility changes.
+
+* one-ring: row I holds I and its neighbours (the Brookshaw and
+  transmissibility schemes);
+* two-ring: row I holds every neighbour of a neighbour (products of two
+  gradient operators, eqs. (31)-(32)).
+"""
+
+import numba
+import numpy as np
+import scipy.sparse as sp
+
+
+def one_ring_pattern(cloud):
+    """CSR pattern of I together with its neighbours: (indptr, indices)."""
+    adjacency = _adjacency(cloud)
+    return adjacency.indptr.astype(np.int64), adjacency.indices.astype(np.int64)
+
+
+def two_ring_pattern(cloud):
+    """CSR pattern of the neighbours of the neighbours of I: (indptr, indices)."""
+    adjacency = _adjacency(cloud)
+    square = (adjacency @ adjacency).tocsr()
+    square.sort_indices()
+    return square.indptr.astype(np.int64), square.indices.astype(np.int64)
+
+
+def _adjacency(cloud):
+    n = cloud.n_particles
+    data = np.ones(cloud.n_pairs + n, dtype=np.float64)
+    rows = np.concatenate([np.repeat(np.arange(n), cloud.neighbour_counts()), np.arange(n)])
+    cols = np.concatenate([cloud.neighbour_indices, np.arange(n)])
+    matrix = sp.csr_matrix((data, (rows, cols)), shape=(n, n))
+    matrix.sort_indices()
+    return matrix
+
+
+@numba.njit(cache=True)
+def locate_one_ring(indptr, indices, offsets, neighbours):
+    """Positions in a pattern of every pair (I, J) and of every diagonal (I, I).
+
+    Returns pair_position (P,) and diagonal_position (N,) into the pattern's data.
+    The pattern must contain the one-ring of every particle.
+    """
+    n = offsets.shape[0] - 1
+    pair_position = np.empty(neighbours.shape[0], dtype=np.int64)
+    diagonal_position = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        start, stop = indptr[i], indptr[i + 1]
+        row = indices[start:stop]
+        diagonal_position[i] = start + np.searchsorted(row, i)
+        for slot in range(offsets[i], offsets[i + 1]):
+            pair_position[slot] = start + np.searchsorted(row, neighbours[slot])
+    return pair_position, diagonal_position
