@@ -2,18 +2,31 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .cloud import Cloud, build_cloud
-from .cloud_generators import (cloud_from_points, distorted_lattice, inclusion_lattice, lattice,
-                               perturbed_lattice)
-from .pressure import PressureSolveInfo, solve_pressure
-from .pressure_system import PressureSystem
-from .schemes import DEFAULT_SCHEME, SCHEMES
-
 try:
     __version__ = version("resim")
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
+import os
+
+from threadpoolctl import threadpool_limits
+
+# resim's dense vectors are short (Krylov bases, AMG levels): BLAS threads only add
+# contention, and on a busy 2-core machine they made one GMRES-AMG solve 20x slower
+# (1.1 s instead of 0.06 s at 14,400 unknowns). RESIM_BLAS_THREADS overrides the limit.
+_BLAS_LIMIT = threadpool_limits(limits=int(os.environ.get("RESIM_BLAS_THREADS", "1")),
+                                user_api="blas")
+
+from .cloud import Cloud, build_cloud  # noqa: E402
+from .cloud_generators import (cloud_from_points, distorted_lattice, inclusion_lattice, lattice,
+                               perturbed_lattice)
+from .pressure import PressureSolveInfo, solve_pressure
+from .pressure_system import PressureSystem
+from .schemes import DEFAULT_SCHEME, SCHEMES  # noqa: E402
+from .scene import load_case  # noqa: E402
+from .simulation import run  # noqa: E402
+
+
 __all__ = ["Cloud", "build_cloud", "lattice", "perturbed_lattice", "distorted_lattice",
            "inclusion_lattice", "cloud_from_points", "solve_pressure", "PressureSolveInfo",
-           "PressureSystem", "SCHEMES", "DEFAULT_SCHEME", "__version__"]
+           "PressureSystem", "SCHEMES", "DEFAULT_SCHEME", "load_case", "run", "__version__"]

@@ -24,6 +24,7 @@ field                     shape      meaning
 
 from dataclasses import dataclass, field, replace
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -124,13 +125,27 @@ def build_cloud(points, volumes, spacing, smoothing_ratio, *, boundary_normals=N
 def neighbour_lists(tree, n_particles, radius):
     """CSR neighbour lists (offsets (N+1,), indices (P,)) of all pairs closer than radius."""
     pairs = tree.query_pairs(radius * (1.0 - 1e-12), output_type="ndarray")
-    rows = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    cols = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    order = np.lexsort((cols, rows))
-    indices = cols[order].astype(np.int64)
-    counts = np.bincount(rows, minlength=n_particles)
-    offsets = np.zeros(n_particles + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
+    return _pairs_to_csr(pairs.astype(np.int64), n_particles)
+
+
+@numba.njit(cache=True)
+def _pairs_to_csr(pairs, n_particles):
+    """Symmetric CSR lists from unordered pairs (k, 2), each row sorted ascending."""
+    counts = np.zeros(n_particles + 1, dtype=np.int64)
+    for k in range(pairs.shape[0]):
+        counts[pairs[k, 0] + 1] += 1
+        counts[pairs[k, 1] + 1] += 1
+    offsets = np.cumsum(counts)
+    fill = offsets[:-1].copy()
+    indices = np.empty(2 * pairs.shape[0], dtype=np.int64)
+    for k in range(pairs.shape[0]):
+        i, j = pairs[k, 0], pairs[k, 1]
+        indices[fill[i]] = j
+        fill[i] += 1
+        indices[fill[j]] = i
+        fill[j] += 1
+    for i in range(n_particles):
+        indices[offsets[i]:offsets[i + 1]].sort()
     return offsets, indices
 
 

@@ -24,8 +24,10 @@ import numpy as np
 from .cloud import build_cloud
 from .kernel import NORMALISATION, SUPPORT_RATIO
 
-DEFAULT_SMOOTHING_RATIO = 1.5
-"""c = h/dx used when none is given (chosen from the verification study, README)."""
+DEFAULT_SMOOTHING_RATIO = 1.2
+"""c = h/dx used when none is given: the smallest support that keeps every lattice
+particle (corners included) above the consistent scheme's five neighbours in 2D,
+and the most accurate per second in the work-precision study (README)."""
 
 
 def lattice(lower, upper, spacing, *, smoothing_ratio=DEFAULT_SMOOTHING_RATIO, layout="vertex"):

@@ -39,13 +39,21 @@ def kernel_value(distance, smoothing, dimension):
 
 
 @numba.njit(cache=True)
-def pair_factor(distance, smoothing, dimension):
-    """F = -W'(r)/r >= 0, so that grad W (w.r.t. r_I) = F * (r_J - r_I) [1/m**(n+2)]."""
+def pair_factor_scale(smoothing, dimension):
+    """Constant Xi_n / h**(n+2) of :func:`pair_factor`."""
+    return NORMALISATION[dimension] / smoothing ** (dimension + 2)
+
+
+@numba.njit(cache=True)
+def pair_factor(distance, smoothing, scale):
+    """F = -W'(r)/r >= 0, so that grad W (w.r.t. r_I) = F * (r_J - r_I) [1/m**(n+2)].
+
+    ``scale`` is :func:`pair_factor_scale` (h, n), hoisted out of pair loops:
+    F = scale * (-f'(z)/z) with -f'(z)/z = 3 - 9z/4 (z <= 1), 3(2 - z)**2/(4z) (1 < z < 2).
+    """
     z = distance / smoothing
     if z >= 2.0 or distance <= 0.0:
         return 0.0
     if z <= 1.0:
-        slope = -3.0 * z + 2.25 * z * z
-    else:
-        slope = -0.75 * (2.0 - z) ** 2
-    return -NORMALISATION[dimension] / smoothing ** (dimension + 1) * slope / distance
+        return scale * (3.0 - 2.25 * z)
+    return scale * 0.75 * (2.0 - z) * (2.0 - z) / z

@@ -4,11 +4,11 @@
 name               method
 =================  ==========================================================
 ``direct``         sparse LU (SuperLU through scipy)
-``gmres-amg``      restarted GMRES, smoothed-aggregation AMG preconditioner (pyamg)
+``gmres-amg``      restarted GMRES, classical (Ruge-Stueben) AMG V-cycle preconditioner (pyamg)
 ``bicgstab-amg``   BiCGSTAB, the same AMG preconditioner
 ``gmres-ilu``      restarted GMRES, incomplete-LU preconditioner (scipy spilu)
 ``bicgstab-ilu``   BiCGSTAB, incomplete-LU preconditioner
-``auto``           ``direct`` up to :data:`DIRECT_LIMIT` unknowns, else ``gmres-amg``
+``auto``           ``direct`` up to :data:`DIRECT_LIMIT` non-zeros, else ``gmres-amg``
 =================  ==========================================================
 
 Every solve returns the solution and a :class:`LinearSolveInfo` (method,
@@ -23,8 +23,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-DIRECT_LIMIT = 40_000
-"""Largest system solved directly by ``auto`` (measured crossover, see benchmarks)."""
+DIRECT_LIMIT = 50_000
+"""Most non-zeros solved directly by ``auto``: above it AMG-preconditioned GMRES is
+faster: the LU fill of a 20-neighbour stencil grows quickly (3600 particles: LU 57 ms,
+AMG setup + solve 25 ms; measured crossover near 2500 particles, benchmarks/)."""
 
 SOLVERS = ("auto", "direct", "gmres-amg", "bicgstab-amg", "gmres-ilu", "bicgstab-ilu")
 
@@ -50,18 +52,18 @@ def check_solver_name(method):
         raise ValueError(f"unknown linear solver {method!r}; valid solvers: {', '.join(SOLVERS)}")
 
 
-def choose_solver(method, n_unknowns):
-    """Resolve ``auto`` by size; validate other names."""
+def choose_solver(method, nnz):
+    """Resolve ``auto`` by the number of non-zeros; validate other names."""
     check_solver_name(method)
     if method != "auto":
         return method
-    return "direct" if n_unknowns <= DIRECT_LIMIT else "gmres-amg"
+    return "direct" if nnz <= DIRECT_LIMIT else "gmres-amg"
 
 
 def solve_linear(matrix, rhs, method="auto", *, rtol=1e-10, x0=None, max_iterations=500):
     """Solve matrix (n, n) x = rhs (n,); returns (x (n,), LinearSolveInfo)."""
     matrix = sp.csr_matrix(matrix)
-    method = choose_solver(method, matrix.shape[0])
+    method = choose_solver(method, matrix.nnz)
     start = time.perf_counter()
     if method == "direct":
         factor = spla.splu(matrix.tocsc())
@@ -87,11 +89,7 @@ def make_preconditioner(matrix, kind):
     if kind == "amg":
         import pyamg
 
-        hierarchy = pyamg.smoothed_aggregation_solver(
-            matrix, symmetry="nonsymmetric", strength=("symmetric", {"theta": 0.0}),
-            smooth=("energy", {"krylov": "gmres", "degree": 2}), max_coarse=500,
-            presmoother=("gauss_seidel_nr", {"sweep": "symmetric"}),
-            postsmoother=("gauss_seidel_nr", {"sweep": "symmetric"}))
+        hierarchy = pyamg.ruge_stuben_solver(matrix, max_coarse=1000, coarse_solver="splu")
         return hierarchy.aspreconditioner(cycle="V")
     if kind == "ilu":
         factor = spla.spilu(matrix.tocsc(), drop_tol=1e-5, fill_factor=10)

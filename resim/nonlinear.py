@@ -107,7 +107,7 @@ def _newton_step(problem, x, matrix, residual, linear_solver, forcing):
         return ((a @ (x + epsilon * v) - b) - residual) / epsilon
 
     operator = spla.LinearOperator((n, n), jacobian_vector)
-    method = choose_solver(linear_solver, n)
+    method = choose_solver(linear_solver, matrix.nnz)
     if method == "direct":
         factor = spla.splu(matrix.tocsc())
         preconditioner = spla.LinearOperator((n, n), factor.solve)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .kernel import pair_factor
+from .kernel import pair_factor, pair_factor_scale
 from .small_linalg import robust_inverse
 
 
@@ -58,6 +58,7 @@ def geometry_kernel(points, volumes, offsets, indices, smoothing):
     trace_factor = np.empty(n_particles)
     singular = np.zeros(n_particles, dtype=np.bool_)
     x = np.empty(d)
+    scale = pair_factor_scale(smoothing, d)
     for i in range(n_particles):
         for slot in range(offsets[i], offsets[i + 1]):
             j = indices[slot]
@@ -65,7 +66,7 @@ def geometry_kernel(points, volumes, offsets, indices, smoothing):
             for a in range(d):
                 x[a] = points[j, a] - points[i, a]
                 r2 += x[a] * x[a]
-            weight = volumes[j] * pair_factor(np.sqrt(r2), smoothing, d)
+            weight = volumes[j] * pair_factor(np.sqrt(r2), smoothing, scale)
             brookshaw[slot] = weight
             for a in range(d):
                 kernel_sum[i, a] += weight * x[a]

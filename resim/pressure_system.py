@@ -12,7 +12,6 @@ import scipy.sparse as sp
 
 from .boundary import Dirichlet, FluxBoundary
 from .mobility import check_isotropic
-from .pair_geometry import pair_geometry
 from .schemes import scheme_class
 
 BALANCE_TOLERANCE = 1e-2
@@ -40,11 +39,18 @@ class PressureSystem:
     def n_particles(self):
         return self.cloud.n_particles
 
-    def full_matrix(self, tensor):
-        """S (N, N): the scheme's system matrix for the mobility tensor (N, d, d)."""
+    def full_matrix(self, tensor, diagonal=None):
+        """S (N, N): the scheme's system matrix for the mobility tensor (N, d, d).
+
+        diagonal (N,), optional: an implicit source coefficient added to the diagonal
+        [1/s per Pa], e.g. WI * lambda / V of a pressure-controlled well.
+        """
         if self.scheme.isotropic_only:
             check_isotropic(tensor, self.scheme.name)
-        return self.scheme.matrix(self.scheme.fill(tensor, self.flux))
+        data = self.scheme.fill(tensor, self.flux)
+        if diagonal is not None:
+            data[self.scheme.diagonal_position] += diagonal
+        return self.scheme.matrix(data)
 
     def full_rhs(self, source):
         """(N,) right-hand side of every row before Dirichlet elimination."""
@@ -56,15 +62,27 @@ class PressureSystem:
             rhs[rows] -= self.flux.rhs_terms()[rows]
         return rhs
 
-    def reduced(self, tensor, source):
+    def reduced(self, tensor, source, diagonal=None):
         """(A, b) of the system in the free unknowns (bordered by the datum if needed)."""
-        matrix = self.full_matrix(tensor)
+        return self.reduced_from(self.full_matrix(tensor, diagonal), source,
+                                 has_sink=diagonal is not None and bool(np.any(diagonal > 0)))
+
+    def with_diagonal(self, matrix, diagonal):
+        """A copy of S (N, N) with ``diagonal`` (N,) added (same pattern)."""
+        data = matrix.data.copy()
+        data[self.scheme.diagonal_position] += diagonal
+        return self.scheme.matrix(data)
+
+    def reduced_from(self, matrix, source, has_sink=False):
+        """(A, b) in the free unknowns from an assembled S (N, N); has_sink: an implicit
+        source term on the diagonal fixes the pressure level (no datum needed)."""
+        has_datum = self.has_datum or has_sink
         rhs = self.full_rhs(source) - matrix @ self.dirichlet.values
         rhs = rhs[self.free]
         indptr, indices, positions = self._selection
         n_free = self.free.size
         reduced = sp.csr_matrix((matrix.data[positions], indices, indptr), shape=(n_free, n_free))
-        if self.has_datum:
+        if has_datum:
             return reduced, rhs
         return self._bordered(reduced, rhs)
 
@@ -115,7 +133,7 @@ def _build_scheme(cls, cloud):
             f"support 2h = {2 * cloud.smoothing:.4g} m, fewer than the {minimum} that scheme "
             f"{cls.name!r} needs in {cloud.dimension}D ({few.size} such particle(s)); increase the "
             f"smoothing ratio c = h/spacing (now {cloud.smoothing_ratio:.3g})")
-    return cls(cloud, pair_geometry(cloud))
+    return cls(cloud)
 
 
 def _free_selection(scheme, fixed):

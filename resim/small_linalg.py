@@ -6,6 +6,9 @@ import numpy as np
 CONDITION_LIMIT = 1e10
 """A small matrix whose 1-norm condition estimate exceeds this is treated as singular."""
 
+REFINE_LIMIT = 1e6
+"""Above this condition estimate a small inverse is refined by Newton-Schulz steps."""
+
 
 @numba.njit(cache=True)
 def invert_in_place(matrix, inverse):
@@ -59,12 +62,14 @@ def invert_in_place(matrix, inverse):
 def robust_inverse(matrix, inverse):
     """Inverse of a small matrix, or its pseudo-inverse when it is (nearly) singular.
 
-    Two Newton-Schulz steps refine a regular inverse to round-off even for a
-    badly conditioned matrix. Returns True when the pseudo-inverse fallback was
+    Two Newton-Schulz steps refine the inverse of a badly conditioned (but
+    regular) matrix. Returns True when the pseudo-inverse fallback was
     used. ``matrix`` is kept.
     """
     work = matrix.copy()
     condition = invert_in_place(work, inverse)
+    if condition < REFINE_LIMIT:
+        return False
     if condition < CONDITION_LIMIT:
         for _ in range(2):  # Newton-Schulz refinement X <- X (2 I - Q X)
             inverse[:, :] = 2.0 * inverse - inverse @ matrix @ inverse

@@ -17,8 +17,28 @@ import scipy.sparse as sp
 
 def one_ring_pattern(cloud):
     """CSR pattern of I together with its neighbours: (indptr, indices)."""
-    adjacency = _adjacency(cloud)
-    return adjacency.indptr.astype(np.int64), adjacency.indices.astype(np.int64)
+    return _insert_diagonal(cloud.neighbour_offsets, cloud.neighbour_indices)
+
+
+@numba.njit(cache=True)
+def _insert_diagonal(offsets, neighbours):
+    n = offsets.shape[0] - 1
+    indptr = offsets + np.arange(n + 1)
+    indices = np.empty(neighbours.shape[0] + n, dtype=np.int64)
+    for i in range(n):
+        position = indptr[i]
+        placed = False
+        for slot in range(offsets[i], offsets[i + 1]):
+            j = neighbours[slot]
+            if not placed and j > i:
+                indices[position] = i
+                position += 1
+                placed = True
+            indices[position] = j
+            position += 1
+        if not placed:
+            indices[position] = i
+    return indptr, indices
 
 
 def two_ring_pattern(cloud):

@@ -5,7 +5,8 @@ matrix ``S`` on a fixed CSR pattern, where ``S p = rhs`` is the discrete
 ``-div(M grad p) = g`` (rows of particles with a prescribed flux are the
 scheme's boundary rows). The pattern, the positions of pairs and diagonals in
 it and all geometry are computed once in ``__init__``; :meth:`fill` only
-computes values.
+computes values. ``fallback`` (N,) flags particles whose small per-particle
+matrix was singular and had to be pseudo-inverted.
 """
 
 import numpy as np
@@ -26,13 +27,12 @@ class Scheme:
         """Fewest neighbours a particle needs: d, so that A_I can be regular."""
         return dimension
 
-    def __init__(self, cloud, geometry, pattern):
+    def __init__(self, cloud, pattern):
         self.cloud = cloud
-        self.geometry = geometry
         self.indptr, self.indices = pattern
         self.pair_position, self.diagonal_position = locate_one_ring(
             self.indptr, self.indices, cloud.neighbour_offsets, cloud.neighbour_indices)
-        self.fallback = geometry.singular
+        self.fallback = np.zeros(cloud.n_particles, bool)
 
     @property
     def nnz(self):

@@ -34,7 +34,7 @@ Why: NUMERICS.md item 4; published ideas of Fatehi & Manzari (2011) and Seibold 
 import numba
 import numpy as np
 
-from ..kernel import pair_factor
+from ..kernel import pair_factor, pair_factor_scale
 from ..small_linalg import robust_inverse, symmetric_inverse_small
 from ..sparsity import one_ring_pattern
 from .base import Scheme
@@ -52,8 +52,8 @@ class ConsistentScheme(Scheme):
     name = "consistent"
     stencil = "one-ring"
 
-    def __init__(self, cloud, geometry):
-        super().__init__(cloud, geometry, one_ring_pattern(cloud))
+    def __init__(self, cloud):
+        super().__init__(cloud, one_ring_pattern(cloud))
         self.moment_inverse, self.fallback = moment_inverses(
             cloud.points, cloud.volumes, cloud.neighbour_offsets, cloud.neighbour_indices,
             cloud.smoothing)
@@ -115,6 +115,7 @@ def moment_inverses(points, volumes, offsets, indices, smoothing):
     x = np.empty(d)
     xi = np.empty(d)
     h2 = smoothing * smoothing
+    scale = pair_factor_scale(smoothing, d)
     for i in range(n):
         q[:, :] = 0.0
         for slot in range(offsets[i], offsets[i + 1]):
@@ -124,7 +125,7 @@ def moment_inverses(points, volumes, offsets, indices, smoothing):
                 x[a] = points[j, a] - points[i, a]
                 r2 += x[a] * x[a]
             r = np.sqrt(r2)
-            weight = volumes[j] * pair_factor(r, smoothing, d) * h2
+            weight = volumes[j] * pair_factor(r, smoothing, scale) * h2
             for a in range(d):
                 xi[a] = x[a] / smoothing
             _basis(xi, basis)
@@ -150,7 +151,7 @@ def fill_consistent(points, volumes, offsets, indices, smoothing, moment_inverse
     x = np.empty(d)
     xi = np.empty(d)
     pair = np.empty((d, d))
-    work = np.empty((d, d))
+    scale = pair_factor_scale(smoothing, d)
     for i in range(n):
         diagonal = 0.0
         for slot in range(offsets[i], offsets[i + 1]):
@@ -162,15 +163,14 @@ def fill_consistent(points, volumes, offsets, indices, smoothing, moment_inverse
             r = np.sqrt(r2)
             for a in range(d):
                 xi[a] = x[a] / smoothing
-            weight = volumes[j] * pair_factor(r, smoothing, d)
+            weight = volumes[j] * pair_factor(r, smoothing, scale)
             _basis(xi, basis)
             for e in range(k_count):
                 value = 0.0
                 for k in range(k_count):
                     value += moment_inverse[i, k, e] * basis[k]
                 eta[e] = value
-            tensor_pair_mean(tensor[i], tensor[j], inverses[i], inverses[j],
-                             interface[i], interface[j], work, pair)
+            tensor_pair_mean(tensor, inverses, interface, i, j, pair)
             total = 0.0
             for a in range(d):
                 total += eta[a] * smoothing * first_moment[i, a]

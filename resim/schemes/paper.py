@@ -6,6 +6,7 @@ Prescribed-flux particles get the corrected-gradient flux rows of
 
 import numpy as np
 
+from ..pair_geometry import pair_geometry
 from ..sparsity import one_ring_pattern, two_ring_pattern
 from .base import Scheme
 from .brookshaw import add_brookshaw
@@ -15,6 +16,11 @@ from .gradient_rows import set_gradient_rows
 
 class PaperScheme(Scheme):
     """Shared fill logic: a spherical (Brookshaw) part, a gradient-product part, flux rows."""
+
+    def __init__(self, cloud, pattern):
+        super().__init__(cloud, pattern)
+        self.geometry = pair_geometry(cloud)
+        self.fallback = self.geometry.singular
 
     def _spherical(self, tensor):
         """Scalar mobility for the Brookshaw part, or None."""
@@ -51,8 +57,8 @@ class ScalarScheme(PaperScheme):
     stencil = "one-ring"
     isotropic_only = True
 
-    def __init__(self, cloud, geometry):
-        super().__init__(cloud, geometry, one_ring_pattern(cloud))
+    def __init__(self, cloud):
+        super().__init__(cloud, one_ring_pattern(cloud))
 
     def _spherical(self, tensor):
         return np.ascontiguousarray(tensor[:, 0, 0])
@@ -64,8 +70,8 @@ class SplitScheme(PaperScheme):
     name = "split"
     stencil = "two-ring"
 
-    def __init__(self, cloud, geometry):
-        super().__init__(cloud, geometry, two_ring_pattern(cloud))
+    def __init__(self, cloud):
+        super().__init__(cloud, two_ring_pattern(cloud))
 
     def _spherical(self, tensor):
         return np.ascontiguousarray(np.trace(tensor, axis1=1, axis2=2) / tensor.shape[1])
@@ -82,8 +88,8 @@ class TensorScheme(PaperScheme):
     name = "tensor"
     stencil = "two-ring"
 
-    def __init__(self, cloud, geometry):
-        super().__init__(cloud, geometry, two_ring_pattern(cloud))
+    def __init__(self, cloud):
+        super().__init__(cloud, two_ring_pattern(cloud))
 
     def _product_tensor(self, tensor):
         return np.ascontiguousarray(tensor)

@@ -1,0 +1,118 @@
+"""One IMPES pressure update: the meshless pressure equation with wells and their controls.
+
+With the total mobility tensor M = lambda_t(S) K frozen, a rate-controlled well
+adds its rate as a source, a pressure-controlled well adds the implicit term
+``WI lambda_t (p_bhp - p_I)``. After each solve every well is checked against
+its limits (a rate producer below its minimum BHP switches to BHP control, a
+BHP well whose rate exceeds its target switches back to rate control, a
+producer that would inject is shut unless cross-flow is allowed, and reopened
+when its particle pressure is above its BHP again), and the system is solved
+again until no well changes control.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .linear_solvers import solve_linear
+from .wells import BHP, INJECTOR, RATE, SHUT
+
+MAX_CONTROL_ITERATIONS = 20
+
+
+@dataclass
+class PressureStepResult:
+    """Pressure (N,) [Pa], well rates (W,) [m^3/s, + injection], BHP (W,) [Pa], and counts."""
+
+    pressure: np.ndarray
+    matrix: object
+    well_rates: np.ndarray
+    well_bhp: np.ndarray
+    solves: int
+    linear_iterations: int
+
+
+def solve_pressure_step(system, tensor, total_mobility, wells, bulk_volumes, source, solver,
+                        initial=None):
+    """Solve the pressure equation with well controls; updates ``well.control`` in place.
+
+    tensor (N, d, d) = lambda_t K [m^2/(Pa s)]; total_mobility (N,) [1/(Pa s)];
+    bulk_volumes (N,) [m^3]; source (N,) other sources per unit volume [1/s].
+    """
+    matrix = system.full_matrix(tensor)
+    solves = iterations = 0
+    for _ in range(MAX_CONTROL_ITERATIONS):
+        well_source, diagonal = _well_terms(wells, total_mobility, bulk_volumes, source.size)
+        reduced, rhs = system.reduced_from(system.with_diagonal(matrix, diagonal),
+                                           source + well_source, has_sink=bool(diagonal.any()))
+        unknowns, info = solve_linear(reduced, rhs, solver)
+        solves += 1
+        iterations += info.iterations
+        pressure = system.expand(unknowns)
+        rates, bhp = well_rates(wells, pressure, total_mobility)
+        if not _switch_controls(wells, pressure, rates, bhp):
+            return PressureStepResult(pressure, matrix, rates, bhp, solves, iterations)
+    raise RuntimeError(f"well controls did not settle in {MAX_CONTROL_ITERATIONS} solves: "
+                       + ", ".join(f"{w.name}={w.control}" for w in wells))
+
+
+def _well_terms(wells, total_mobility, bulk_volumes, n):
+    source = np.zeros(n)
+    diagonal = np.zeros(n)
+    for well in wells:
+        i = well.particle
+        if well.control == RATE:
+            source[i] += well.sign * well.rate / bulk_volumes[i]
+        elif well.control == BHP:
+            coefficient = well.index * total_mobility[i] / bulk_volumes[i]
+            diagonal[i] += coefficient
+            source[i] += coefficient * well.active_bhp
+    return source, diagonal
+
+
+def well_rates(wells, pressure, total_mobility):
+    """Rates (W,) [m^3/s, + into the reservoir] and BHP (W,) [Pa] at the given pressure."""
+    rates = np.zeros(len(wells))
+    bhp = np.zeros(len(wells))
+    for k, well in enumerate(wells):
+        p = pressure[well.particle]
+        productivity = well.index * total_mobility[well.particle]
+        if well.control == RATE:
+            rates[k] = well.sign * well.rate
+            bhp[k] = p + rates[k] / productivity
+        elif well.control == BHP:
+            bhp[k] = well.active_bhp
+            rates[k] = productivity * (bhp[k] - p)
+        else:
+            bhp[k] = p
+    return rates, bhp
+
+
+def _switch_controls(wells, pressure, rates, bhp):
+    """Apply the control rules; True if any well changed."""
+    changed = False
+    for k, well in enumerate(wells):
+        new = _next_control(well, pressure[well.particle], rates[k], bhp[k])
+        if new != well.control:
+            well.history.append((well.control, new))
+            well.control = new
+            changed = True
+    return changed
+
+
+def _next_control(well, particle_pressure, rate, bhp):
+    injector = well.kind == INJECTOR
+    if well.control == RATE:
+        if well.bhp_limit is not None and ((injector and bhp > well.bhp_limit) or
+                                           (not injector and bhp < well.bhp_limit)):
+            return BHP
+        return RATE
+    if well.control == BHP:
+        wrong_way = (rate < 0) if injector else (rate > 0)
+        if wrong_way and not well.allow_crossflow:
+            return SHUT
+        if well.rate is not None and abs(rate) > well.rate:
+            return RATE
+        return BHP
+    reopen = particle_pressure < well.active_bhp if injector else particle_pressure > well.active_bhp
+    return BHP if reopen else SHUT

@@ -1,0 +1,226 @@
+"""``resim.run``: a two-phase IMPES run from a scene, written as a NetCDF time series.
+
+Output (see :mod:`resim.output` for units and names) is appended at every
+report time; a run that fails keeps what it wrote. ``restart=True`` continues
+from the last record of an existing output file and reproduces the
+continuous run (the pressure is always updated at report times).
+"""
+
+import os
+import tempfile
+import time as clock
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from . import impes
+from .output import TimeSeriesWriter, open_results, read_last_state
+from .scene import load_case
+from .simulation_setup import build_setup
+from .wells import INJECTOR
+
+SECONDS_PER_DAY = 86400.0
+
+
+@dataclass
+class RunSummary:
+    """What a run did: counts, wall times [s] and the worst water balance."""
+
+    steps: int
+    pressure_solves: int
+    reports: int
+    pressure_seconds: float
+    transport_seconds: float
+    output_seconds: float
+    total_seconds: float
+    max_balance_relative: float
+    failures: int
+
+    def text(self):
+        return (f"{self.steps} transport steps, {self.pressure_solves} pressure solves, "
+                f"{self.reports} reports; wall {self.total_seconds:.2f} s = pressure "
+                f"{self.pressure_seconds:.2f} + transport {self.transport_seconds:.2f} + output "
+                f"{self.output_seconds:.2f} s; max |water balance| = "
+                f"{self.max_balance_relative:.2e} of the pore volume; {self.failures} retried steps")
+
+
+def run(case_or_path, output=None, *, restart=False, progress=False, return_summary=False):
+    """Run a case (a :class:`resim.scene.Case` or a scene path); returns the xarray Dataset.
+
+    output: NetCDF path (None: a temporary file, loaded into memory and removed);
+    restart: continue from the last record of ``output``; progress: show a tqdm bar.
+    """
+    case = load_case(case_or_path) if isinstance(case_or_path, (str, os.PathLike)) else case_or_path
+    temporary = output is None
+    if temporary:
+        handle, output = tempfile.mkstemp(suffix=".nc")
+        os.close(handle)
+        os.remove(output)
+    try:
+        summary = _run_to_file(case, Path(output), restart, progress)
+        dataset = open_results(output)
+        if temporary:
+            dataset = dataset.load()
+            dataset.close()
+    finally:
+        if temporary and os.path.exists(output):
+            os.remove(output)
+    return (dataset, summary) if return_summary else dataset
+
+
+def _run_to_file(case, path, restart, progress):
+    started = clock.perf_counter()
+    setup = impes_setup = build_setup(case)
+    timers = impes.Timers()
+    if restart:
+        state, writer = _resume(setup, path)
+    else:
+        state = impes.initial_state(setup)
+        writer = TimeSeriesWriter(path, setup.cloud.points, [w.name for w in setup.wells],
+                                  _global_attributes(case, setup), _static_arrays(setup),
+                                  overwrite=True)
+    recorder = _Recorder(impes_setup, writer, timers)
+    bar = _progress_bar(setup, state) if progress else None
+    try:
+        state = impes.run_intervals(setup, state, recorder, timers,
+                                    progress=None if bar is None else bar.update_to)
+    finally:
+        if bar is not None:
+            bar.close()
+    summary = RunSummary(state.steps, state.pressure_solves, state.reports, timers.pressure,
+                         timers.transport, timers.output, clock.perf_counter() - started,
+                         recorder.max_balance, len(timers.failures))
+    if progress:
+        print(summary.text())
+    return summary
+
+
+class _Recorder:
+    """Writes one record per report time (the ``on_report`` callback of the stepper)."""
+
+    def __init__(self, setup, writer, timers):
+        self.setup, self.writer, self.timers = setup, writer, timers
+        self.max_balance = 0.0
+        self.oil_in_place = float(setup.pore_volume @ (1.0 - setup.initial_saturation))
+
+    def __call__(self, state, interval):
+        start = clock.perf_counter()
+        state.reports += 1
+        record = report_record(self.setup, state, interval, self.oil_in_place)
+        self.max_balance = max(self.max_balance, abs(record["water_volume_balance_relative"]))
+        self.writer.append(state.time, record)
+        self.timers.output += clock.perf_counter() - start
+
+
+def report_record(setup, state, interval, oil_in_place):
+    """The output record (dict of arrays) at a report time."""
+    fraction = setup.fractional_flow(state.saturation)
+    water_rate, oil_rate, cut = _well_phase_rates(setup, interval.well_rates, fraction)
+    outflow = interval.operator.external_outflow
+    field_water = float(outflow @ fraction)
+    field_oil = float(outflow @ (1.0 - fraction))
+    balance = impes.water_balance(setup, state)
+    return {
+        "pressure": interval.pressure,
+        "water_saturation": state.saturation,
+        "well_water_rate": water_rate,
+        "well_oil_rate": oil_rate,
+        "well_bhp": interval.well_bhp,
+        "well_water_cut": cut,
+        "well_cumulative_water": state.well_cumulative_water,
+        "well_cumulative_oil": state.well_cumulative_oil,
+        "well_control": np.array([w.control for w in setup.wells], dtype=np.int32),
+        "pvi": impes.pvi(setup, state),
+        "water_volume_balance": balance,
+        "water_volume_balance_relative": balance / setup.total_pore_volume,
+        "field_oil_rate": field_oil,
+        "field_water_rate": field_water,
+        "field_water_cut": field_water / (field_water + field_oil) if field_water + field_oil > 0 else 0.0,
+        "cumulative_oil": state.oil_produced,
+        "recovery_factor": state.oil_produced / oil_in_place,
+        "cumulative_water_injected": state.water_injected,
+        "pressure_solves": state.pressure_solves,
+        "time_steps": state.steps,
+        "nonlinear_iterations": 0,
+    }
+
+
+def _well_phase_rates(setup, rates, fraction):
+    """Per-well (water, oil, water cut) (W,); rates positive for production [m^3/s]."""
+    water = np.zeros(len(setup.wells))
+    oil = np.zeros(len(setup.wells))
+    for k, (well, rate) in enumerate(zip(setup.wells, rates)):
+        if rate < 0:
+            water[k] = -rate * fraction[well.particle]
+            oil[k] = -rate * (1.0 - fraction[well.particle])
+        elif well.kind == INJECTOR:
+            water[k] = -rate
+    total = water + oil
+    cut = np.divide(water, total, out=np.zeros_like(total), where=(total > 0) & (water >= 0))
+    return water, oil, cut
+
+
+def _static_arrays(setup):
+    d = setup.cloud.dimension
+    return {"volume": setup.bulk_volume, "pore_volume": setup.pore_volume,
+            "porosity": setup.pore_volume / setup.bulk_volume,
+            "permeability": np.trace(setup.permeability, axis1=1, axis2=2) / d,
+            "region": setup.cloud.region.astype(np.int32),
+            "initial_water_saturation": setup.initial_saturation}
+
+
+def _global_attributes(case, setup):
+    return {
+        "title": str(getattr(case, "title", "") or ""),
+        "scene": case.text,
+        "scene_path": str(case.path),
+        "resim_version": __version__,
+        "scheme": setup.system.scheme.name,
+        "smoothing_ratio": float(setup.cloud.smoothing_ratio),
+        "effects": ",".join(getattr(case, "effects", []) or []),
+        "terms": "pressure:darcy,transport:upwind",
+        "n_particles": int(setup.cloud.n_particles),
+        "Conventions": "CF-1.8",
+    }
+
+
+def _resume(setup, path):
+    time, record, count = read_last_state(path)
+    state = impes.initial_state(setup)
+    state.time = float(time)
+    state.saturation = np.asarray(record["water_saturation"], dtype=float).copy()
+    state.well_cumulative_water = np.asarray(record["well_cumulative_water"], dtype=float).copy()
+    state.well_cumulative_oil = np.asarray(record["well_cumulative_oil"], dtype=float).copy()
+    state.water_injected = float(record["cumulative_water_injected"])
+    state.oil_produced = float(record["cumulative_oil"])
+    in_place = setup.pore_volume @ (state.saturation - setup.initial_saturation)
+    state.water_produced = state.water_injected - in_place - float(record["water_volume_balance"])
+    state.steps = int(record["time_steps"])
+    state.pressure_solves = int(record["pressure_solves"])
+    state.reports = count
+    for well, control in zip(setup.wells, np.asarray(record["well_control"]).ravel()):
+        well.control = int(control)
+    return state, TimeSeriesWriter.reopen(path)
+
+
+def _progress_bar(setup, state):
+    from tqdm import tqdm
+
+    schedule = setup.case.schedule
+    by_pvi = bool(schedule.end_pvi)
+    total = schedule.end_pvi if by_pvi else schedule.end / SECONDS_PER_DAY
+    bar = tqdm(total=total, unit="PVI" if by_pvi else "day", dynamic_ncols=True,
+               bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} {unit} [{elapsed}<{remaining}{postfix}]")
+
+    def update_to(current_state, interval):
+        value = impes.pvi(setup, current_state) if by_pvi else current_state.time / SECONDS_PER_DAY
+        bar.n = min(value, total)
+        bar.set_postfix_str(f"t={current_state.time / SECONDS_PER_DAY:.1f} d, "
+                            f"PVI={impes.pvi(setup, current_state):.3f}, "
+                            f"dt={interval.stable_step / SECONDS_PER_DAY:.3g} d", refresh=False)
+        bar.refresh()
+
+    bar.update_to = update_to
+    return bar

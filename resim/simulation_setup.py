@@ -1,0 +1,136 @@
+"""From a validated case to the objects the IMPES stepper works on (built once per run).
+
+Everything here is SI: the case has already converted units. A 2D model has a
+thickness H; particle bulk volumes are ``V_I * H`` and pore volumes
+``phi_I V_I H``.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import relperm as rp
+from .boundary import Dirichlet, FluxBoundary
+from .pressure_system import PressureSystem
+from .wells import INJECTOR, place_wells
+
+FACE_AXES = {"xmin": (0, -1), "xmax": (0, 1), "ymin": (1, -1), "ymax": (1, 1),
+             "zmin": (2, -1), "zmax": (2, 1)}
+
+
+@dataclass(eq=False)
+class SimulationSetup:
+    """What the stepper needs, built once (arrays (N,) unless noted)."""
+
+    case: object
+    cloud: object
+    permeability: np.ndarray      # (N, d, d) [m^2]
+    bulk_volume: np.ndarray       # [m^3]
+    pore_volume: np.ndarray       # [m^3]
+    relperm: object
+    water_viscosity: float        # [Pa s]
+    oil_viscosity: float          # [Pa s]
+    wells: list
+    system: PressureSystem
+    face_inflow: np.ndarray       # water entering through rate faces [m^3/s]
+    outlet_saturation: float      # saturation of fluid entering through pressure faces
+    max_fractional_flow_derivative: float
+    initial_saturation: np.ndarray
+
+    @property
+    def total_pore_volume(self):
+        return float(self.pore_volume.sum())
+
+    @property
+    def fixed_pressure(self):
+        return self.system.dirichlet.mask
+
+    def fractional_flow(self, saturation):
+        return rp.fractional_flow(self.relperm, saturation, self.water_viscosity, self.oil_viscosity)
+
+    def mobilities(self, saturation):
+        """(lambda_w, lambda_o) (N,) [1/(Pa s)]."""
+        return rp.phase_mobilities(self.relperm, saturation, self.water_viscosity,
+                                   self.oil_viscosity)
+
+
+def build_setup(case):
+    """Build the :class:`SimulationSetup` of a case (clouds, rock, wells, pressure system)."""
+    cloud, rock = case.build()
+    thickness = rock.thickness if cloud.dimension == 2 else 1.0
+    bulk = cloud.volumes * thickness
+    relperm = relperm_of(case.relperm)
+    dirichlet, flux, inflow = face_conditions(case.boundary, cloud, thickness)
+    system = PressureSystem(cloud, case.numerics.scheme, dirichlet, flux)
+    wells = place_wells(case.wells, cloud, rock.permeability, thickness, system.scheme.name)
+    mu_w, mu_o = case.fluid.water.viscosity, case.fluid.oil.viscosity
+    initial = np.full(cloud.n_particles, float(case.initial.water_saturation))
+    _check_initial(initial, relperm)
+    _check_closed_balance(wells, inflow, dirichlet)
+    return SimulationSetup(
+        case, cloud, rock.permeability, bulk, rock.porosity * bulk, relperm, mu_w, mu_o, wells,
+        system, inflow, float(case.initial.water_saturation),
+        float(rp.max_fractional_flow_derivative(relperm, mu_w, mu_o)), initial)
+
+
+def relperm_of(spec):
+    """The relative permeability object of the case's ``[relperm]`` section."""
+    if spec.model == "corey":
+        return rp.CoreyRelPerm(spec.swc, spec.sor, spec.nw, spec.no, spec.krw_max, spec.kro_max)
+    return rp.TableRelPerm(spec.sw, spec.krw, spec.kro)
+
+
+def face_conditions(faces, cloud, thickness):
+    """Dirichlet set, flux boundary (no-flow everywhere else) and face inflow (N,) [m^3/s].
+
+    A "rate" face injects its total rate of water spread by boundary area; a
+    "pressure" face holds its pressure; every other boundary particle is no-flow.
+    """
+    n, d = cloud.n_particles, cloud.dimension
+    area_vector = cloud.boundary_normals * cloud.boundary_areas[:, None]
+    fixed = np.zeros(n, bool)
+    values = np.zeros(n)
+    outward_flux = np.zeros(n)
+    inflow = np.zeros(n)
+    for face in faces or []:
+        axis, side = FACE_AXES[face.face]
+        if axis >= d:
+            raise ValueError(f"boundary face {face.face!r} does not exist in a {d}D model")
+        share = np.maximum(side * area_vector[:, axis], 0.0)
+        on_face = share > 1e-12 * cloud.spacing ** (d - 1)
+        if face.type == "pressure":
+            fixed |= on_face
+            values[on_face] = face.pressure
+        else:
+            weights = share / share.sum()
+            inflow += face.rate * weights
+            outward_flux -= np.divide(face.rate * weights, cloud.boundary_areas * thickness,
+                                      out=np.zeros(n), where=on_face)
+    flux_mask = cloud.boundary_mask & ~fixed
+    area_per_volume = np.where(flux_mask, cloud.boundary_areas / cloud.volumes, 0.0)
+    normals = np.where(flux_mask[:, None], cloud.boundary_normals, 0.0)
+    flux = FluxBoundary(flux_mask, normals, np.where(flux_mask, outward_flux, 0.0), area_per_volume)
+    return Dirichlet(fixed, values), flux, inflow
+
+
+def _check_initial(saturation, relperm):
+    low, high = relperm.swc, 1.0 - relperm.sor
+    if np.any(saturation < low - 1e-12) or np.any(saturation > high + 1e-12):
+        raise ValueError(f"initial.water_saturation must lie in [swc, 1 - sor] = [{low:g}, {high:g}], "
+                         f"got {saturation.min():g}")
+
+
+def _check_closed_balance(wells, inflow, dirichlet):
+    if dirichlet.mask.any() or any(w.rate is None or w.bhp_limit is not None for w in wells):
+        return
+    net = sum(w.sign * w.rate for w in wells) + inflow.sum()
+    scale = sum(w.rate for w in wells) + inflow.sum()
+    if abs(net) > 1e-9 * max(scale, 1e-300):
+        raise ValueError(
+            "a closed reservoir with incompressible fluids needs balanced rates: every well is "
+            f"rate-controlled and the net injection is {net:.6g} m3/s. Give a producer a bhp, "
+            "or a bhp_limit, or balance the rates.")
+
+
+def is_injector(well):
+    return well.kind == INJECTOR

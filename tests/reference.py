@@ -1,0 +1,180 @@
+"""Slow dense numpy twins of resim's numba kernels, written from the paper's formulas.
+
+Everything here works on dense (N, N) arrays and is meant for clouds of a few
+hundred particles. Conventions (../shared/NUMERICS.md): x_IJ = r_J - r_I and
+grad W_IJ is the gradient with respect to r_I of W(|r_I - r_J|, h), i.e.
+``W'(r) (r_I - r_J) / r``; the kernel is the cubic spline of eq. (10) with
+Xi = 2/3, 10/(7 pi), 1/pi.
+
+None of these functions import resim's kernels: they are the independent side
+of the comparisons in the tests.
+"""
+
+import math
+
+import numpy as np
+
+XI = {1: 2.0 / 3.0, 2: 10.0 / (7.0 * math.pi), 3: 1.0 / math.pi}
+
+
+def spline(z):
+    """f(z) of eq. (10), vectorised."""
+    z = np.asarray(z, dtype=float)
+    inner = 1.0 - 1.5 * z**2 + 0.75 * z**3
+    outer = 0.25 * np.clip(2.0 - z, 0.0, None) ** 3
+    return np.where(z <= 1.0, inner, outer)
+
+
+def spline_slope(z):
+    """f'(z), vectorised (zero beyond z = 2)."""
+    z = np.asarray(z, dtype=float)
+    inner = -3.0 * z + 2.25 * z**2
+    outer = -0.75 * np.clip(2.0 - z, 0.0, None) ** 2
+    return np.where(z <= 1.0, inner, outer)
+
+
+def kernel(r, h, d):
+    """W(r, h) of eq. (10) [1/m**d]."""
+    return XI[d] / h**d * spline(np.asarray(r) / h)
+
+
+def kernel_derivative(r, h, d):
+    """dW/dr [1/m**(d+1)]."""
+    return XI[d] / h ** (d + 1) * spline_slope(np.asarray(r) / h)
+
+
+def dense_geometry(points, volumes, h):
+    """Dense versions of the pair geometry (eqs. (4)-(9)).
+
+    Returns a dict with
+      X (N, N, d): x_IJ = r_J - r_I;  near (N, N): J a neighbour of I (0 < r < 2h);
+      gradW (N, N, d): grad W_IJ;  A (N, d, d): sum_J V_J x_IJ^a gradW_IJ^b  (eq. 6);
+      Ainv (N, d, d);  N (N, d): sum_J V_J grad W_IJ  (eq. 4);
+      G (N, N, d): V_J A_I^-1 grad W_IJ (corrected gradient weights, eq. 5-6);
+      B (N, N): V_J x_IJ . grad W_IJ / |x_IJ|**2  (the Brookshaw pair weight of eq. 2/25);
+      tau (N,): tr(A_I^-1) / d.
+    """
+    n, d = points.shape
+    X = points[None, :, :] - points[:, None, :]
+    r = np.linalg.norm(X, axis=2)
+    near = (r > 0) & (r < 2.0 * h)
+    safe = np.where(r > 0, r, 1.0)
+    slope = np.where(near, kernel_derivative(r, h, d), 0.0)
+    gradW = slope[:, :, None] * (-X) / safe[:, :, None]
+    V = volumes[None, :, None]
+    A = np.einsum("ija,ijb->iab", V * X, gradW)
+    Ainv = np.linalg.inv(A)
+    kernel_sum = (V * gradW).sum(axis=1)
+    G = np.einsum("iab,ijb->ija", Ainv, V * gradW)
+    B = volumes[None, :] * np.where(near, np.einsum("ija,ija->ij", X, gradW) / safe**2, 0.0)
+    tau = np.trace(Ainv, axis1=1, axis2=2) / d
+    return dict(X=X, near=near, gradW=gradW, A=A, Ainv=Ainv, N=kernel_sum, G=G, B=B, tau=tau)
+
+
+def difference_matrix(weights):
+    """(N, N) matrix of p -> sum_J w_IJ (p_J - p_I) for dense weights w (N, N)."""
+    matrix = weights.copy()
+    np.fill_diagonal(matrix, 0.0)
+    matrix[np.diag_indices_from(matrix)] = -matrix.sum(axis=1)
+    return matrix
+
+
+def gradient_matrices(geometry):
+    """[G_a (N, N)]: the corrected gradient of eq. (5), <d_a p>_I = (G_a p)_I."""
+    G = geometry["G"]
+    return [difference_matrix(G[:, :, a]) for a in range(G.shape[2])]
+
+
+def brookshaw_operator(geometry, mobility):
+    """Dense L of eq. (25) for a scalar mobility m (N,), no interface particles.
+
+    L p_I = 4 tau_I/1 sum_J V_J m_eff (p_J - p_I) x.gradW/|x|^2
+            - 2 tau_I (sum_J V_J m_I (p_J - p_I) grad*W) . N_I,   m_eff = m_I m_J / (m_I + m_J).
+    """
+    m = np.asarray(mobility, dtype=float)
+    tau, B, G, kernel_sum = geometry["tau"], geometry["B"], geometry["G"], geometry["N"]
+    m_eff = m[:, None] * m[None, :] / (m[:, None] + m[None, :])
+    spherical = 4.0 * tau[:, None] * m_eff * B
+    projection = np.einsum("ija,ia->ij", G, kernel_sum)
+    correction = -2.0 * tau[:, None] * m[:, None] * projection
+    return difference_matrix(spherical + correction)
+
+
+def gradient_product_operator(geometry, tensor):
+    """Dense L of eqs. (31)-(32): <div(M <grad p>)> = sum_ab G_a diag(M_ab) G_b."""
+    grads = gradient_matrices(geometry)
+    d = len(grads)
+    total = np.zeros_like(grads[0])
+    for a in range(d):
+        for b in range(d):
+            total += grads[a] @ (tensor[:, a, b][:, None] * grads[b])
+    return total
+
+
+def paper_matrix(name, geometry, tensor, flux_rows=(), normals=None, area_per_volume=None):
+    """Dense S = -L of scheme ``scalar`` (25), ``split`` (29)-(32) or ``tensor`` (31)-(32).
+
+    Rows listed in flux_rows become -(A/V) n^T M <grad p>, the prescribed-flux rows.
+    """
+    d = tensor.shape[1]
+    if name == "scalar":
+        S = -brookshaw_operator(geometry, tensor[:, 0, 0])
+    elif name == "split":
+        spherical = np.trace(tensor, axis1=1, axis2=2) / d
+        deviatoric = tensor - spherical[:, None, None] * np.eye(d)
+        S = -brookshaw_operator(geometry, spherical) - gradient_product_operator(geometry, deviatoric)
+    elif name == "tensor":
+        S = -gradient_product_operator(geometry, tensor)
+    else:
+        raise KeyError(name)
+    grads = gradient_matrices(geometry)
+    for i in flux_rows:
+        row = np.zeros(S.shape[1])
+        for a in range(d):
+            for b in range(d):
+                row += normals[i, a] * tensor[i, a, b] * grads[b][i]
+        S[i] = -area_per_volume[i] * row
+    return S
+
+
+def _quadratic_basis(xi):
+    """Rows [xi_a, xi_a xi_b (a <= b)] for xi (k, d)."""
+    d = xi.shape[1]
+    columns = [xi[:, a] for a in range(d)]
+    columns += [xi[:, a] * xi[:, b] for a in range(d) for b in range(a, d)]
+    return np.column_stack(columns)
+
+
+def harmonic_pair_tensor(m_i, m_j):
+    """2 (M_I^-1 + M_J^-1)^-1."""
+    return 2.0 * np.linalg.inv(np.linalg.inv(m_i) + np.linalg.inv(m_j))
+
+
+def consistent_matrix(points, volumes, h, tensor, first_moment=None):
+    """Dense S of the moment-corrected scheme, solving each particle's moment system.
+
+    T_IJ = w_IJ phi_I(xi_IJ), w = V_J F_IJ, phi_I a polynomial in xi = x/h without a constant
+    term, fixed by sum_J T_IJ xi_IJ h = b_I and 1/2 sum_J T_IJ xi xi^T h^2 = M_IJ
+    (per-pair targets enter linearly). S = -(sum_J T_IJ (p_J - p_I)).
+    """
+    n, d = points.shape
+    geometry = dense_geometry(points, volumes, h)
+    X, near = geometry["X"], geometry["near"]
+    r = np.linalg.norm(X, axis=2)
+    F = np.where(near, -kernel_derivative(r, h, d) / np.where(r > 0, r, 1.0), 0.0)
+    first_moment = np.zeros((n, d)) if first_moment is None else first_moment
+    pairs = [(a, b) for a in range(d) for b in range(a, d)]
+    T = np.zeros((n, n))
+    for i in range(n):
+        js = np.flatnonzero(near[i])
+        xi = X[i, js] / h
+        w = volumes[js] * F[i, js]
+        basis = _quadratic_basis(xi)
+        constraints = basis.copy()
+        constraints[:, d:] *= 0.5
+        Q = (constraints * (w * h * h)[:, None]).T @ basis  # sum_J w h^2 c_J b_J^T
+        for k, j in enumerate(js):
+            pair = harmonic_pair_tensor(tensor[i], tensor[j])
+            target = np.concatenate([h * first_moment[i], [pair[a, b] for a, b in pairs]])
+            T[i, j] = w[k] * basis[k] @ np.linalg.solve(Q, target)
+    return -difference_matrix(T), T
