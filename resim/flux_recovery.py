@@ -22,7 +22,7 @@ import scipy.sparse as sp
 
 from .linear_solvers import solve_linear
 
-RECOVERY_TOLERANCE = 1e-13
+RECOVERY_TOLERANCE = 1e-12
 """Relative tolerance of the correction solve (balance holds to this)."""
 
 
@@ -44,7 +44,8 @@ def recover_fluxes(matrix, pressure, bulk_volumes, net_outflow, fixed_mask, solv
 
     matrix: the scheme's system matrix S (N, N) without source terms [1/(Pa s)];
     pressure (N,) [Pa]; bulk_volumes (N,) [m^3]; fixed_mask (N,) True where the
-    pressure is prescribed (those particles absorb the remainder).
+    pressure is prescribed (those particles absorb the remainder); solver: a name or a
+    :class:`resim.linear_solvers.ReusedPreconditioner` (tolerance RECOVERY_TOLERANCE).
     """
     symmetric = _symmetric_part(matrix, bulk_volumes)
     difference = _pair_difference(symmetric, pressure)
@@ -86,5 +87,9 @@ def _potential(weights, residual, fixed_mask, solver):
     reduced = laplacian[indices][:, indices]
     phi = np.zeros(n)
     if indices.size:
-        phi[indices], _ = solve_linear(reduced, residual[indices], solver, rtol=RECOVERY_TOLERANCE)
+        if isinstance(solver, str):
+            phi[indices], _ = solve_linear(reduced, residual[indices], solver,
+                                           rtol=RECOVERY_TOLERANCE)
+        else:
+            phi[indices], _ = solver.solve(reduced, residual[indices])
     return phi

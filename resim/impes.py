@@ -25,7 +25,7 @@ import numpy as np
 from .flux_recovery import recover_fluxes
 from .linear_solvers import LinearSolverError
 from .pressure_step import solve_pressure_step
-from .transport import advance, stable_step, transport_operator
+from .transport import advance, explicit_step, implicit_set, stable_step, transport_operator
 from .wells import BHP, INJECTOR
 
 log = logging.getLogger("resim")
@@ -74,6 +74,7 @@ class Interval:
     start_time: float
     balance_correction: float    # relative rate imbalance absorbed by the BHP wells
     correction_norm: float
+    implicit: np.ndarray         # particles updated implicitly (local implicit step)
 
 
 @dataclass
@@ -96,7 +97,7 @@ def pressure_update(setup, state):
     tensor = total[:, None, None] * setup.permeability
     source = np.zeros(setup.cloud.n_particles)
     result = solve_pressure_step(setup.system, tensor, total, setup.wells, setup.bulk_volume,
-                                 source, setup.case.numerics.linear_solver)
+                                 source, setup.pressure_solver)
     if not np.all(np.isfinite(result.pressure)):
         raise FloatingPointError("the pressure solution is not finite")
     rates, correction = _balanced_rates(setup, result.well_rates)
@@ -104,17 +105,22 @@ def pressure_update(setup, state):
     water_source, total_source, outflow = _external_terms(setup, rates, fraction)
     fluxes = recover_fluxes(result.matrix, result.pressure, setup.bulk_volume,
                             total_source - outflow, setup.fixed_pressure,
-                            setup.case.numerics.linear_solver)
+                            setup.recovery_solver)
     water_source, total_source, outflow = _outlet_terms(setup, fluxes, water_source,
                                                         total_source, outflow)
     operator = transport_operator(fluxes.flux, water_source, total_source, outflow,
                                   setup.pore_volume)
-    step, particle = stable_step(operator, setup.max_fractional_flow_derivative,
-                                 setup.case.numerics.cfl)
+    derivative, cfl = setup.max_fractional_flow_derivative, setup.case.numerics.cfl
+    if setup.case.numerics.transport == "local-implicit":
+        implicit = implicit_set(operator, derivative, result.pressure)
+        step, particle = explicit_step(operator, derivative, cfl, implicit)
+    else:
+        implicit = np.zeros(0, dtype=np.int64)
+        step, particle = stable_step(operator, derivative, cfl)
     state.pressure_solves += result.solves
     return Interval(result.pressure, rates, result.well_bhp, operator,
                     float(water_source.sum()), step, particle, state.saturation.copy(),
-                    state.time, correction, fluxes.correction_norm)
+                    state.time, correction, fluxes.correction_norm, implicit)
 
 
 def _balanced_rates(setup, rates):
@@ -171,9 +177,11 @@ def transport(setup, state, interval, target_time, timers):
     low, high = setup.relperm.swc - BOUND_TOLERANCE, 1.0 - setup.relperm.sor + BOUND_TOLERANCE
     while state.time < target_time:
         dt = min(dt_stable, target_time - state.time)
-        fraction = setup.fractional_flow(state.saturation)
+        explicit_fraction = setup.fractional_flow(state.saturation)
         while True:
-            saturation = advance(operator, state.saturation, fraction, dt)
+            fraction = explicit_fraction.copy()
+            saturation = advance(operator, state.saturation, fraction, dt, interval.implicit,
+                                 setup.fraction_table)
             bad = ~np.isfinite(saturation) | (saturation < low) | (saturation > high)
             if not bad.any():
                 break

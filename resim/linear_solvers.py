@@ -84,6 +84,56 @@ def solve_linear(matrix, rhs, method="auto", *, rtol=1e-10, x0=None, max_iterati
     return x, LinearSolveInfo(method, info_iterations, residual, setup, elapsed)
 
 
+class ReusedPreconditioner:
+    """An iterative solver that keeps its preconditioner across a sequence of similar systems.
+
+    In a time loop the pressure matrix changes slowly (mobility moves with the
+    saturation front), so an AMG hierarchy built for an earlier matrix stays a
+    good preconditioner; it is rebuilt when the iteration count doubles (plus
+    five) since the build, or when the shape changes. Results are checked
+    against the current matrix, so reuse never changes what is solved.
+    """
+
+    def __init__(self, method="auto", rtol=1e-10):
+        check_solver_name(method)
+        self.method, self.rtol = method, rtol
+        self._preconditioner = None
+        self._shape = None
+        self._built_iterations = None
+        self.builds = 0
+
+    def solve(self, matrix, rhs, x0=None):
+        """x (n,) and LinearSolveInfo, as :func:`solve_linear`."""
+        matrix = sp.csr_matrix(matrix)
+        method = choose_solver(self.method, matrix.nnz)
+        if method == "direct":
+            return solve_linear(matrix, rhs, "direct", rtol=self.rtol)
+        start = time.perf_counter()
+        rebuilt = self._preconditioner is None or self._shape != matrix.shape
+        if rebuilt:
+            self._build(matrix, method)
+        setup = time.perf_counter() - start
+        x, iterations = _krylov(matrix, rhs, self._preconditioner, method.split("-")[0],
+                                self.rtol, x0, 500)
+        residual = _relative_residual(matrix, x, rhs)
+        if not rebuilt and (residual > 10 * self.rtol or
+                            iterations > 2 * self._built_iterations + 5):
+            self._preconditioner = None
+            return self.solve(matrix, rhs, x0)
+        if rebuilt:
+            self._built_iterations = iterations
+        if not residual <= 10 * self.rtol:
+            raise LinearSolverError(f"{method} stopped at relative residual {residual:.3g} after "
+                                    f"{iterations} iterations (tolerance {self.rtol:g})")
+        elapsed = time.perf_counter() - start - setup
+        return x, LinearSolveInfo(method, iterations, residual, setup, elapsed)
+
+    def _build(self, matrix, method):
+        self._preconditioner = make_preconditioner(matrix, method.split("-")[1])
+        self._shape = matrix.shape
+        self.builds += 1
+
+
 def make_preconditioner(matrix, kind):
     """A LinearOperator approximating matrix^-1: kind "amg" or "ilu"."""
     if kind == "amg":

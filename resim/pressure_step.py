@@ -37,7 +37,8 @@ def solve_pressure_step(system, tensor, total_mobility, wells, bulk_volumes, sou
     """Solve the pressure equation with well controls; updates ``well.control`` in place.
 
     tensor (N, d, d) = lambda_t K [m^2/(Pa s)]; total_mobility (N,) [1/(Pa s)];
-    bulk_volumes (N,) [m^3]; source (N,) other sources per unit volume [1/s].
+    bulk_volumes (N,) [m^3]; source (N,) other sources per unit volume [1/s];
+    solver: a solver name or a :class:`resim.linear_solvers.ReusedPreconditioner`.
     """
     matrix = system.full_matrix(tensor)
     solves = iterations = 0
@@ -45,7 +46,7 @@ def solve_pressure_step(system, tensor, total_mobility, wells, bulk_volumes, sou
         well_source, diagonal = _well_terms(wells, total_mobility, bulk_volumes, source.size)
         reduced, rhs = system.reduced_from(system.with_diagonal(matrix, diagonal),
                                            source + well_source, has_sink=bool(diagonal.any()))
-        unknowns, info = solve_linear(reduced, rhs, solver)
+        unknowns, info = _solve(solver, reduced, rhs)
         solves += 1
         iterations += info.iterations
         pressure = system.expand(unknowns)
@@ -54,6 +55,13 @@ def solve_pressure_step(system, tensor, total_mobility, wells, bulk_volumes, sou
             return PressureStepResult(pressure, matrix, rates, bhp, solves, iterations)
     raise RuntimeError(f"well controls did not settle in {MAX_CONTROL_ITERATIONS} solves: "
                        + ", ".join(f"{w.name}={w.control}" for w in wells))
+
+
+def _solve(solver, matrix, rhs):
+    """A solver name (see :mod:`resim.linear_solvers`) or an object with ``solve(A, b)``."""
+    if isinstance(solver, str):
+        return solve_linear(matrix, rhs, solver)
+    return solver.solve(matrix, rhs)
 
 
 def _well_terms(wells, total_mobility, bulk_volumes, n):

@@ -179,16 +179,20 @@ class Numerics:
     scheme: a name in resim.SCHEMES or "default"; cfl: transport step fraction
     of the stable step; saturation_change: largest |dSw| between pressure
     updates; pressure_interval [s]: longest time between them (None = no limit);
-    linear_solver: a name in resim.linear_solvers.SOLVERS; min_step, max_step [s].
+    linear_solver: a name in resim.linear_solvers.SOLVERS; min_step, max_step [s];
+    transport: "local-implicit" (default: the few particles that limit the explicit
+    step, next to wells, are updated implicitly) or "explicit" (every particle
+    explicit, under the global CFL limit).
     """
 
     scheme: str = "default"
     cfl: float = 0.9
-    saturation_change: float = 0.05
+    saturation_change: float = 0.2
     pressure_interval: float | None = None
     linear_solver: str = "auto"
     min_step: float = DEFAULT_MIN_STEP
     max_step: float | None = None
+    transport: str = "local-implicit"
 
 
 @dataclass
@@ -495,6 +499,8 @@ def read_numerics(table, where="numerics"):
                                   default=defaults.linear_solver),
         min_step=read_quantity(table, "min_step", "time", where, default=defaults.min_step),
         max_step=read_quantity(table, "max_step", "time", where, default=None),
+        transport=read_choice(table, "transport", ("local-implicit", "explicit"), where,
+                              default=defaults.transport),
     )
     check_range(numerics.cfl, f"{where}.cfl", 0.0, 1.0, lower_open=True)
     check_range(numerics.saturation_change, f"{where}.saturation_change", 0.0, 1.0, lower_open=True)

@@ -11,8 +11,14 @@ import numpy as np
 
 from . import relperm as rp
 from .boundary import Dirichlet, FluxBoundary
+from .flux_recovery import RECOVERY_TOLERANCE
+from .linear_solvers import ReusedPreconditioner
 from .pressure_system import PressureSystem
+from .transport import fractional_flow_table
 from .wells import INJECTOR, place_wells
+
+PRESSURE_TOLERANCE = 1e-9
+"""Relative residual of the IMPES pressure solves (the fluxes are balanced exactly anyway)."""
 
 FACE_AXES = {"xmin": (0, -1), "xmax": (0, 1), "ymin": (1, -1), "ymax": (1, 1),
              "zmin": (2, -1), "zmax": (2, 1)}
@@ -36,6 +42,14 @@ class SimulationSetup:
     outlet_saturation: float      # saturation of fluid entering through pressure faces
     max_fractional_flow_derivative: float
     initial_saturation: np.ndarray
+    fraction_table: tuple         # (saturations, f_w) for the implicit particles
+    pressure_solver: object = None
+    recovery_solver: object = None
+
+    def __post_init__(self):
+        method = self.case.numerics.linear_solver
+        self.pressure_solver = ReusedPreconditioner(method, PRESSURE_TOLERANCE)
+        self.recovery_solver = ReusedPreconditioner(method, RECOVERY_TOLERANCE)
 
     @property
     def total_pore_volume(self):
@@ -70,7 +84,9 @@ def build_setup(case):
     return SimulationSetup(
         case, cloud, rock.permeability, bulk, rock.porosity * bulk, relperm, mu_w, mu_o, wells,
         system, inflow, float(case.initial.water_saturation),
-        float(rp.max_fractional_flow_derivative(relperm, mu_w, mu_o)), initial)
+        float(rp.max_fractional_flow_derivative(relperm, mu_w, mu_o)), initial,
+        fractional_flow_table(lambda s: rp.fractional_flow(relperm, s, mu_w, mu_o),
+                              relperm.swc, 1.0 - relperm.sor))
 
 
 def relperm_of(spec):

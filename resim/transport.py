@@ -12,12 +12,32 @@ convex combination of S_I, its upwind neighbours and the injected saturation
 when ``dt * max f' * inflow_I / PV_I <= 1`` (the CFL limit below): saturations
 stay in [S_wc, 1 - S_or] by construction, and water volume is conserved to
 round-off because every pair flux leaves one particle and enters another.
+
+Local implicit step ("local-implicit"): the explicit limit is set by the few
+particles with the largest inflow per pore volume, the well particles and
+their first rings. Those whose CFL rate exceeds 1/:data:`IMPLICIT_GAIN` of
+the largest are updated by backward Euler (one scalar monotone equation each,
+solved by bisection in upwind order, Gauss-Seidel sweeps if the upwind graph
+has cycles), the rest explicitly with a step up to IMPLICIT_GAIN times longer.
+Every pair flux carries one fractional flow, the implicit value when its
+upwind particle is implicit, so water stays conserved to round-off; backward
+Euler upwinding is monotone for any step, so the bounds hold. Implicit
+particles evaluate f_w from a 4097-point monotone table on [S_wc, 1 - S_or].
 """
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.sparse as sp
+
+IMPLICIT_GAIN = 8.0
+"""Explicit step gain sought by the local implicit step (see module docstring)."""
+
+IMPLICIT_LIMIT = 0.01
+"""Largest fraction of the particles updated implicitly (at least 16 particles)."""
+
+TABLE_POINTS = 4097
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,18 +73,119 @@ def transport_operator(flux, water_source, total_source, external_outflow, pore_
 
 def stable_step(operator, max_fractional_flow_derivative, cfl):
     """Largest step [s] of the CFL limit and the particle that limits it."""
-    rate = operator.total_inflow() * max_fractional_flow_derivative / operator.pore_volume
+    rate = cfl_rates(operator, max_fractional_flow_derivative)
     particle = int(np.argmax(rate))
     if rate[particle] <= 0:
         return np.inf, particle
     return cfl / rate[particle], particle
 
 
-def advance(operator, saturation, fractional_flow, dt):
-    """Saturation (N,) after one explicit upwind step dt [s] with f = f_w(S) (N,)."""
+def cfl_rates(operator, max_fractional_flow_derivative):
+    """(N,) inflow * max f' / PV [1/s]: the explicit step must stay below cfl / rate."""
+    return operator.total_inflow() * max_fractional_flow_derivative / operator.pore_volume
+
+
+def implicit_set(operator, max_fractional_flow_derivative, pressure):
+    """Particles to update implicitly (ordered by decreasing pressure, i.e. upwind first)."""
+    rate = cfl_rates(operator, max_fractional_flow_derivative)
+    cap = max(16, int(IMPLICIT_LIMIT * rate.size))
+    candidates = np.flatnonzero(rate > rate.max() / IMPLICIT_GAIN)
+    if candidates.size > cap:
+        candidates = candidates[np.argsort(rate[candidates])[::-1][:cap]]
+    return candidates[np.argsort(-pressure[candidates], kind="stable")]
+
+
+def explicit_step(operator, max_fractional_flow_derivative, cfl, implicit):
+    """(step [s], limiting particle) of the explicit particles when ``implicit`` are implicit."""
+    rate = cfl_rates(operator, max_fractional_flow_derivative)
+    rate[implicit] = 0.0
+    particle = int(np.argmax(rate))
+    return (np.inf if rate[particle] <= 0 else cfl / rate[particle]), particle
+
+
+def fractional_flow_table(fractional_flow, lowest, highest):
+    """(saturations, f_w) on TABLE_POINTS uniform points of [S_wc, 1 - S_or] for implicit particles.
+
+    The table starts and ends at the end points, so f(S_wc) = 0 and f(1 - S_or) = 1
+    hold exactly and the implicit update keeps the bounds exactly.
+    """
+    saturation = np.linspace(lowest, highest, TABLE_POINTS)
+    return saturation, np.maximum.accumulate(fractional_flow(saturation))
+
+
+def advance(operator, saturation, fractional_flow, dt, implicit=None, table=None):
+    """Saturation (N,) after one upwind step dt [s] with f = f_w(S) (N,).
+
+    With ``implicit`` particles (and the f_w ``table``), those are updated by
+    backward Euler first; ``fractional_flow`` is overwritten there with their
+    new values, which every flux leaving them carries. Returns the saturation.
+    """
+    new_implicit = None
+    if implicit is not None and implicit.size:
+        new_implicit = _implicit_update(implicit, operator, saturation, fractional_flow, dt, table)
     change = operator.inflow @ fractional_flow + operator.water_source \
         - operator.outflow * fractional_flow
-    return saturation + dt * change / operator.pore_volume
+    updated = saturation + dt * change / operator.pore_volume
+    if new_implicit is not None:
+        updated[implicit] = new_implicit
+    return updated
+
+
+def _implicit_update(implicit, operator, saturation, fractional_flow, dt, table):
+    inflow = operator.inflow
+    values = np.empty(implicit.size)
+    implicit_sweeps(implicit, inflow.indptr, inflow.indices, inflow.data, saturation,
+                    fractional_flow, operator.outflow, operator.water_source,
+                    operator.pore_volume, dt, table[0], table[1], values)
+    return values
+
+
+@numba.njit(cache=True)
+def _table_value(s, table_s, table_f):
+    n = table_s.shape[0]
+    position = (s - table_s[0]) / (table_s[n - 1] - table_s[0]) * (n - 1)
+    if position <= 0.0:
+        return table_f[0]
+    if position >= n - 1:
+        return table_f[n - 1]
+    k = int(position)
+    w = position - k
+    return (1.0 - w) * table_f[k] + w * table_f[k + 1]
+
+
+@numba.njit(cache=True)
+def implicit_sweeps(implicit, indptr, indices, data, saturation, fraction, outflow,
+                    water_source, pore_volume, dt, table_s, table_f, values):
+    """Backward-Euler saturations of the implicit particles (into values, and f into fraction).
+
+    Solves PV (S - S_old)/dt + outflow f(S) = water_source + sum_J inflow_IJ f_J
+    by bisection for each implicit particle, sweeping in the given order until
+    no value changes by more than 1e-15.
+    """
+    for sweep in range(50):
+        largest = 0.0
+        for k in range(implicit.shape[0]):
+            i = implicit[k]
+            entering = water_source[i]
+            for slot in range(indptr[i], indptr[i + 1]):
+                entering += data[slot] * fraction[indices[slot]]
+            low, high = table_s[0], table_s[table_s.shape[0] - 1]
+            scale = pore_volume[i] / dt
+            for _ in range(60):
+                middle = 0.5 * (low + high)
+                residual = scale * (middle - saturation[i]) + \
+                    outflow[i] * _table_value(middle, table_s, table_f) - entering
+                if residual > 0.0:
+                    high = middle
+                else:
+                    low = middle
+            value = 0.5 * (low + high)
+            if sweep > 0:
+                largest = max(largest, abs(value - values[k]))
+            values[k] = value
+            fraction[i] = _table_value(value, table_s, table_f)
+        if sweep > 0 and largest <= 1e-15:
+            break
 
 
 def produced_water(operator, fractional_flow):

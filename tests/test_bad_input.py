@@ -22,8 +22,10 @@ def test_a_valid_call_for_reference(cloud):
 
 
 @pytest.mark.parametrize("case, match", [
-    ("mobility for other points", r"mobility must have shape \(2, 2\) or \(121, 2, 2\); got \(120, 2, 2\)"),
-    ("mobility of another dimension", r"mobility must have shape \(2, 2\) or \(121, 2, 2\); got \(3, 3\)"),
+    ("mobility for other points",
+     r"mobility must have shape \(2, 2\) or \(121, 2, 2\); got \(120, 2, 2\)"),
+    ("mobility of another dimension",
+     r"mobility must have shape \(2, 2\) or \(121, 2, 2\); got \(3, 3\)"),
     ("source length", r"source must have shape \(121,\), one value per particle; got \(120,\)"),
     ("dirichlet values length", r"dirichlet values must have shape \(40,\), one per masked particle"),
     ("dirichlet mask not boolean", r"dirichlet mask must be a boolean array of shape \(121,\)"),
@@ -119,7 +121,8 @@ def test_raw_points_with_mismatched_normals(cloud):
 
 @pytest.mark.parametrize("points, match", [
     (np.arange(10.0), r"points must have shape \(N, d\)"),
-    (np.random.default_rng(0).uniform(size=(10, 4)), r"points must have shape \(N, d\) with N >= 2 and d in 1, 2, 3"),
+    (np.random.default_rng(0).uniform(size=(10, 4)),
+     r"points must have shape \(N, d\) with N >= 2 and d in 1, 2, 3"),
 ])
 def test_points_of_a_bad_shape(points, match):
     with pytest.raises(ValueError, match=match):
@@ -172,9 +175,9 @@ def test_valid_extreme_but_legal_inputs_never_give_nan(cloud, scheme):
     source = np.zeros(n)
     source[60] = 1.0 / cloud.volumes[60]
     for scale in (1e-14, 1.0, 1e8):
+        no_flow = (walls, cloud.boundary_normals[walls], np.zeros(walls.sum()))
         pressure = solve_pressure(cloud, scale * np.eye(2), dirichlet=(fixed, [0.0]),
-                                  neumann=(walls, cloud.boundary_normals[walls], np.zeros(walls.sum())),
-                                  source=source, scheme=scheme, solver="direct")
+                                  neumann=no_flow, source=source, scheme=scheme, solver="direct")
         assert np.all(np.isfinite(pressure))
         # the injected fluid leaves through particle 0 only: pressure rises towards the source
         assert pressure[60] > 0

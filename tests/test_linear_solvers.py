@@ -89,13 +89,28 @@ def test_an_iterative_solve_that_misses_its_tolerance_raises(pressure_problem):
 
 
 @pytest.mark.parametrize("scheme", ["scalar", "split", "tensor", "consistent"])
-def test_auto_solves_every_scheme_on_a_small_lattice(scheme):
-    # The default solver must work for every registered scheme on a 33 x 33 lattice
-    # (1089 particles; the two-ring schemes have ~77k non-zeros at c = 1.5).
-    cloud = lattice([0, 0], [1, 1], 1 / 32, smoothing_ratio=1.5)
+def test_auto_solves_every_scheme_on_a_moderate_lattice(scheme):
+    # The default solver must work for every registered scheme on a 49 x 49 lattice
+    # (2401 particles; 57k non-zeros for scalar, 177k for split and tensor at c = 1.5), where
+    # `auto` picks gmres-amg. Measured: scalar, split, consistent agree with direct to 3e-11.
+    cloud = lattice([0, 0], [1, 1], 1 / 48, smoothing_ratio=1.5)
     boundary = cloud.boundary_mask
     values = np.sin(3 * cloud.points[:, 0])[boundary]
     problem = dict(dirichlet=(boundary, values), source=np.ones(cloud.n_particles), scheme=scheme)
+    reference = solve_pressure(cloud, np.eye(2), solver="direct", **problem)
+    pressure = solve_pressure(cloud, np.eye(2), solver="auto", **problem)
+    assert np.abs(pressure - reference).max() < 1e-8 * np.abs(reference).max()
+
+
+@pytest.mark.parametrize("scheme", ["scalar", "split", "tensor", "consistent"])
+def test_auto_solves_the_bordered_all_neumann_system(scheme):
+    # No Dirichlet particle: the system is bordered by the zero-mean datum (a zero diagonal
+    # entry). 41 x 41 lattice at c = 1.5: 28.5k non-zeros (split, tensor: 122k).
+    cloud = lattice([0, 0], [1, 1], 1 / 40, smoothing_ratio=1.5)
+    x, y = cloud.points.T
+    walls = cloud.boundary_mask
+    problem = dict(source=2.0 * np.pi**2 * np.cos(np.pi * x) * np.cos(np.pi * y), scheme=scheme,
+                   neumann=(walls, cloud.boundary_normals[walls], np.zeros(walls.sum())))
     reference = solve_pressure(cloud, np.eye(2), solver="direct", **problem)
     pressure = solve_pressure(cloud, np.eye(2), solver="auto", **problem)
     assert np.abs(pressure - reference).max() < 1e-8 * np.abs(reference).max()

@@ -59,7 +59,8 @@ def test_non_convergence_raises_with_the_history():
 
 
 def test_unknown_method():
-    with pytest.raises(ValueError, match=r"unknown nonlinear method 'anderson'; valid: picard, newton"):
+    with pytest.raises(ValueError,
+                       match=r"unknown nonlinear method 'anderson'; valid: picard, newton"):
         check_method("anderson")
     with pytest.raises(ValueError, match=r"unknown nonlinear method"):
         solve_pressure(lattice([0, 0], [1, 1], 0.25), lambda x, p: np.eye(2), nonlinear="anderson")

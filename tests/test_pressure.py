@@ -121,8 +121,8 @@ def test_raw_points_are_accepted_with_shepard_volumes():
     base = perturbed_lattice([0, 0], [1, 1], 0.05, 0.2, seed=2)
     boundary = base.boundary_mask
     exact = 3.0 - 2.0 * base.points[:, 0] + 4.0 * base.points[:, 1]
-    pressure, info = solve_pressure(base.points, PAPER_MOBILITY, dirichlet=(boundary, exact[boundary]),
-                                    return_info=True)
+    pressure, info = solve_pressure(base.points, PAPER_MOBILITY,
+                                    dirichlet=(boundary, exact[boundary]), return_info=True)
     assert info.n_particles == base.n_particles
     assert np.abs(pressure - exact).max() < 1e-12 * np.abs(exact).max()
 

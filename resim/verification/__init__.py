@@ -1,0 +1,1 @@
+"""Verification of the meshless pressure schemes against Lukyanov & Vuik (2017), Section 5."""
