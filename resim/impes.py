@@ -51,6 +51,7 @@ class State:
     oil_produced: float = 0.0
     steps: int = 0
     pressure_solves: int = 0
+    nonlinear_iterations: int = 0
     reports: int = 0
 
     def copy(self):
@@ -97,7 +98,7 @@ def pressure_update(setup, state):
     tensor = total[:, None, None] * setup.permeability
     source = np.zeros(setup.cloud.n_particles)
     result = solve_pressure_step(setup.system, tensor, total, setup.wells, setup.bulk_volume,
-                                 source, setup.pressure_solver)
+                                 source, setup.pressure_solver, setup.case.pressure_dependence)
     if not np.all(np.isfinite(result.pressure)):
         raise FloatingPointError("the pressure solution is not finite")
     rates, correction = _balanced_rates(setup, result.well_rates)
@@ -118,6 +119,7 @@ def pressure_update(setup, state):
         implicit = np.zeros(0, dtype=np.int64)
         step, particle = stable_step(operator, derivative, cfl)
     state.pressure_solves += result.solves
+    state.nonlinear_iterations += result.nonlinear_iterations
     return Interval(result.pressure, rates, result.well_bhp, operator,
                     float(water_source.sum()), step, particle, state.saturation.copy(),
                     state.time, correction, fluxes.correction_norm, implicit)

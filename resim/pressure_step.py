@@ -7,7 +7,9 @@ its limits (a rate producer below its minimum BHP switches to BHP control, a
 BHP well whose rate exceeds its target switches back to rate control, a
 producer that would inject is shut unless cross-flow is allowed, and reopened
 when its particle pressure is above its BHP again), and the system is solved
-again until no well changes control.
+again until no well changes control. A stress-sensitive permeability
+k0 exp(c (p - p0)) (scene section [pressure_dependence]) makes the equation
+nonlinear; each control iteration then runs Newton or Picard (:mod:`resim.nonlinear`).
 """
 
 from dataclasses import dataclass
@@ -15,9 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .linear_solvers import solve_linear
+from .nonlinear import newton, picard
 from .wells import BHP, INJECTOR, RATE, SHUT
 
 MAX_CONTROL_ITERATIONS = 20
+NONLINEAR_TOLERANCE = 1e-9
 
 
 @dataclass
@@ -30,29 +34,72 @@ class PressureStepResult:
     well_bhp: np.ndarray
     solves: int
     linear_iterations: int
+    nonlinear_iterations: int = 0
+
+
+class WellPressureProblem:
+    """The pressure system with well terms; with ``dependence`` set, k = k0 exp(c (p - p0)).
+
+    ``linear_system(x)`` is the system frozen at the reduced unknowns x (x None: k = k0),
+    the interface of :mod:`resim.nonlinear`.
+    """
+
+    def __init__(self, system, tensor, total_mobility, wells, bulk_volumes, source):
+        self.system, self.tensor, self.total_mobility = system, tensor, total_mobility
+        self.wells, self.bulk_volumes, self.source = wells, bulk_volumes, source
+        self.dependence = None
+
+    def linear_system(self, unknowns):
+        n = self.source.size
+        factor = np.ones(n) if unknowns is None or self.dependence is None else \
+            permeability_factor(self.dependence, self.system.expand(unknowns))
+        matrix = self.system.full_matrix(self.tensor * factor[:, None, None])
+        well_source, diagonal = _well_terms(self.wells, self.total_mobility * factor,
+                                            self.bulk_volumes, n)
+        return self.system.reduced_from(self.system.with_diagonal(matrix, diagonal),
+                                        self.source + well_source, has_sink=bool(diagonal.any()))
+
+
+def permeability_factor(dependence, pressure):
+    """(N,) k(p)/k0 = exp(c (p - p0)), ones without pressure dependence."""
+    if dependence is None:
+        return np.ones(pressure.size)
+    exponent = dependence.permeability_coefficient * (pressure - dependence.reference_pressure)
+    return np.exp(np.clip(exponent, -700.0, 700.0))
 
 
 def solve_pressure_step(system, tensor, total_mobility, wells, bulk_volumes, source, solver,
-                        initial=None):
+                        dependence=None):
     """Solve the pressure equation with well controls; updates ``well.control`` in place.
 
     tensor (N, d, d) = lambda_t K [m^2/(Pa s)]; total_mobility (N,) [1/(Pa s)];
     bulk_volumes (N,) [m^3]; source (N,) other sources per unit volume [1/s];
-    solver: a solver name or a :class:`resim.linear_solvers.ReusedPreconditioner`.
+    solver: a solver name or a :class:`resim.linear_solvers.ReusedPreconditioner`;
+    dependence: None, or a stress-sensitive permeability k0 exp(c (p - p0)) (object with
+    permeability_coefficient, reference_pressure, method), which makes the equation
+    nonlinear: solved by Newton or Picard from the solution with k = k0.
     """
-    matrix = system.full_matrix(tensor)
-    solves = iterations = 0
+    problem = WellPressureProblem(system, tensor, total_mobility, wells, bulk_volumes, source)
+    solves = iterations = nonlinear = 0
     for _ in range(MAX_CONTROL_ITERATIONS):
-        well_source, diagonal = _well_terms(wells, total_mobility, bulk_volumes, source.size)
-        reduced, rhs = system.reduced_from(system.with_diagonal(matrix, diagonal),
-                                           source + well_source, has_sink=bool(diagonal.any()))
+        reduced, rhs = problem.linear_system(None)
         unknowns, info = _solve(solver, reduced, rhs)
         solves += 1
         iterations += info.iterations
+        if dependence is not None:
+            problem.dependence = dependence
+            iterate = newton if dependence.method == "newton" else picard
+            unknowns, history = iterate(problem, unknowns, rtol=NONLINEAR_TOLERANCE)
+            problem.dependence = None
+            nonlinear += history.iterations
+            solves += history.iterations
         pressure = system.expand(unknowns)
-        rates, bhp = well_rates(wells, pressure, total_mobility)
+        factor = permeability_factor(dependence, pressure)
+        mobility = total_mobility * factor
+        rates, bhp = well_rates(wells, pressure, mobility)
         if not _switch_controls(wells, pressure, rates, bhp):
-            return PressureStepResult(pressure, matrix, rates, bhp, solves, iterations)
+            matrix = system.full_matrix(tensor * factor[:, None, None])
+            return PressureStepResult(pressure, matrix, rates, bhp, solves, iterations, nonlinear)
     raise RuntimeError(f"well controls did not settle in {MAX_CONTROL_ITERATIONS} solves: "
                        + ", ".join(f"{w.name}={w.control}" for w in wells))
 

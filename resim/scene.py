@@ -196,6 +196,17 @@ class Numerics:
 
 
 @dataclass
+class PressureDependence:
+    """Stress-sensitive permeability k(p) = k0 exp(c_k (p - p0)) of the optional
+    [pressure_dependence] section: c_k [1/Pa], p0 [Pa], and the nonlinear method
+    ("newton" or "picard") of the pressure equation."""
+
+    permeability_coefficient: float
+    reference_pressure: float
+    method: str = "newton"
+
+
+@dataclass
 class Initial:
     """Initial water saturation [1] (uniform) and reference pressure [Pa]."""
 
@@ -224,6 +235,7 @@ class Case:
     numerics: Numerics
     initial: Initial
     effects: list[str]
+    pressure_dependence: "PressureDependence | None" = None
 
     def build(self):
         """(cloud, rock) of the model for the case's particle recipe."""
@@ -232,7 +244,7 @@ class Case:
 
 
 TOP_LEVEL_KEYS = {"model", "description", "effects", "relperm", "fluid", "wells", "boundary",
-                  "schedule", "particles", "numerics", "initial"}
+                  "schedule", "particles", "numerics", "initial", "pressure_dependence"}
 REQUIRED_TOP_LEVEL_KEYS = ("model", "relperm", "fluid", "schedule", "particles")
 
 
@@ -282,7 +294,24 @@ def read_case(data, model, path=None, text=""):
         numerics=read_numerics(read_table(data, "numerics", "", default={})),
         initial=read_initial(read_table(data, "initial", "", default={}), relperm),
         effects=read_effects(data),
+        pressure_dependence=read_pressure_dependence(
+            read_table(data, "pressure_dependence", "", default=None)),
     )
+
+
+def read_pressure_dependence(table, where="pressure_dependence"):
+    """:class:`PressureDependence` of the optional [pressure_dependence] table, or None."""
+    if table is None:
+        return None
+    check_keys(table, where, {"permeability_coefficient", "reference_pressure", "method"},
+               required=("permeability_coefficient", "reference_pressure"))
+    dependence = PressureDependence(
+        read_quantity(table, "permeability_coefficient", "compressibility", where),
+        read_quantity(table, "reference_pressure", "pressure", where),
+        read_choice(table, "method", ("newton", "picard"), where, default="newton"))
+    check_range(dependence.permeability_coefficient, f"{where}.permeability_coefficient", 0.0,
+                lower_open=True)
+    return dependence
 
 
 def read_relperm(table, where="relperm"):

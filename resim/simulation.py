@@ -143,7 +143,7 @@ def report_record(setup, state, interval, oil_in_place):
         "cumulative_water_injected": state.water_injected,
         "pressure_solves": state.pressure_solves,
         "time_steps": state.steps,
-        "nonlinear_iterations": 0,
+        "nonlinear_iterations": state.nonlinear_iterations,
     }
 
 
@@ -180,7 +180,8 @@ def _global_attributes(case, setup):
         "scheme": setup.system.scheme.name,
         "smoothing_ratio": float(setup.cloud.smoothing_ratio),
         "effects": ",".join(getattr(case, "effects", []) or []),
-        "terms": "pressure:darcy,transport:upwind",
+        "terms": "pressure:darcy,transport:upwind" + (
+            ",pressure:stress-sensitive-permeability" if case.pressure_dependence else ""),
         "n_particles": int(setup.cloud.n_particles),
         "Conventions": "CF-1.8",
     }
@@ -199,6 +200,7 @@ def _resume(setup, path):
     state.water_produced = state.water_injected - in_place - float(record["water_volume_balance"])
     state.steps = int(record["time_steps"])
     state.pressure_solves = int(record["pressure_solves"])
+    state.nonlinear_iterations = int(record["nonlinear_iterations"])
     state.reports = count
     for well, control in zip(setup.wells, np.asarray(record["well_control"]).ravel()):
         well.control = int(control)

@@ -85,15 +85,30 @@ def gradient_matrices(geometry):
     return [difference_matrix(G[:, :, a]) for a in range(G.shape[2])]
 
 
-def brookshaw_operator(geometry, mobility):
-    """Dense L of eq. (25) for a scalar mobility m (N,), no interface particles.
+def scalar_pair_means(m, interface=None):
+    """(N, N) m_eff of eq. (24), m_I m_J / (m_I + m_J), with the interface rule of resim.
 
-    L p_I = 4 tau_I/1 sum_J V_J m_eff (p_J - p_I) x.gradW/|x|^2
-            - 2 tau_I (sum_J V_J m_I (p_J - p_I) grad*W) . N_I,   m_eff = m_I m_J / (m_I + m_J).
+    A pair with one interface particle lies in the other particle's material: m_eff = m_other/2;
+    two interface particles: (m_I + m_J)/4.
+    """
+    m_eff = m[:, None] * m[None, :] / (m[:, None] + m[None, :])
+    if interface is not None:
+        i_side, j_side = interface[:, None], interface[None, :]
+        m_eff = np.where(i_side & ~j_side, 0.5 * m[None, :], m_eff)
+        m_eff = np.where(j_side & ~i_side, 0.5 * m[:, None], m_eff)
+        m_eff = np.where(i_side & j_side, 0.25 * (m[:, None] + m[None, :]), m_eff)
+    return m_eff
+
+
+def brookshaw_operator(geometry, mobility, interface=None):
+    """Dense L of eq. (25) for a scalar mobility m (N,).
+
+    L p_I = 4 tau_I sum_J V_J m_eff (p_J - p_I) x.gradW/|x|^2
+            - 2 tau_I (sum_J V_J m_I (p_J - p_I) grad*W) . N_I.
     """
     m = np.asarray(mobility, dtype=float)
     tau, B, G, kernel_sum = geometry["tau"], geometry["B"], geometry["G"], geometry["N"]
-    m_eff = m[:, None] * m[None, :] / (m[:, None] + m[None, :])
+    m_eff = scalar_pair_means(m, interface)
     spherical = 4.0 * tau[:, None] * m_eff * B
     projection = np.einsum("ija,ia->ij", G, kernel_sum)
     correction = -2.0 * tau[:, None] * m[:, None] * projection
@@ -111,18 +126,20 @@ def gradient_product_operator(geometry, tensor):
     return total
 
 
-def paper_matrix(name, geometry, tensor, flux_rows=(), normals=None, area_per_volume=None):
+def paper_matrix(name, geometry, tensor, flux_rows=(), normals=None, area_per_volume=None,
+                 interface=None):
     """Dense S = -L of scheme ``scalar`` (25), ``split`` (29)-(32) or ``tensor`` (31)-(32).
 
     Rows listed in flux_rows become -(A/V) n^T M <grad p>, the prescribed-flux rows.
     """
     d = tensor.shape[1]
     if name == "scalar":
-        S = -brookshaw_operator(geometry, tensor[:, 0, 0])
+        S = -brookshaw_operator(geometry, tensor[:, 0, 0], interface)
     elif name == "split":
         spherical = np.trace(tensor, axis1=1, axis2=2) / d
         deviatoric = tensor - spherical[:, None, None] * np.eye(d)
-        S = -brookshaw_operator(geometry, spherical) - gradient_product_operator(geometry, deviatoric)
+        S = -brookshaw_operator(geometry, spherical, interface) \
+            - gradient_product_operator(geometry, deviatoric)
     elif name == "tensor":
         S = -gradient_product_operator(geometry, tensor)
     else:
@@ -145,12 +162,18 @@ def _quadratic_basis(xi):
     return np.column_stack(columns)
 
 
-def harmonic_pair_tensor(m_i, m_j):
-    """2 (M_I^-1 + M_J^-1)^-1."""
+def pair_tensor(m_i, m_j, interface_i=False, interface_j=False):
+    """2 (M_I^-1 + M_J^-1)^-1; across an interface particle the other particle's M (both: mean)."""
+    if interface_i and not interface_j:
+        return m_j
+    if interface_j and not interface_i:
+        return m_i
+    if interface_i and interface_j:
+        return 0.5 * (m_i + m_j)
     return 2.0 * np.linalg.inv(np.linalg.inv(m_i) + np.linalg.inv(m_j))
 
 
-def consistent_matrix(points, volumes, h, tensor, first_moment=None):
+def consistent_matrix(points, volumes, h, tensor, first_moment=None, interface=None):
     """Dense S of the moment-corrected scheme, solving each particle's moment system.
 
     T_IJ = w_IJ phi_I(xi_IJ), w = V_J F_IJ, phi_I a polynomial in xi = x/h without a constant
@@ -163,6 +186,7 @@ def consistent_matrix(points, volumes, h, tensor, first_moment=None):
     r = np.linalg.norm(X, axis=2)
     F = np.where(near, -kernel_derivative(r, h, d) / np.where(r > 0, r, 1.0), 0.0)
     first_moment = np.zeros((n, d)) if first_moment is None else first_moment
+    interface = np.zeros(n, bool) if interface is None else interface
     pairs = [(a, b) for a in range(d) for b in range(a, d)]
     T = np.zeros((n, n))
     for i in range(n):
@@ -174,7 +198,7 @@ def consistent_matrix(points, volumes, h, tensor, first_moment=None):
         constraints[:, d:] *= 0.5
         Q = (constraints * (w * h * h)[:, None]).T @ basis  # sum_J w h^2 c_J b_J^T
         for k, j in enumerate(js):
-            pair = harmonic_pair_tensor(tensor[i], tensor[j])
+            pair = pair_tensor(tensor[i], tensor[j], interface[i], interface[j])
             target = np.concatenate([h * first_moment[i], [pair[a, b] for a, b in pairs]])
             T[i, j] = w[k] * basis[k] @ np.linalg.solve(Q, target)
     return -difference_matrix(T), T

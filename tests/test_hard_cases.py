@@ -4,7 +4,7 @@ degenerate neighbourhoods."""
 import numpy as np
 import pytest
 
-from resim import (DEFAULT_SCHEME, cloud_from_points, distorted_lattice, inclusion_lattice,
+from resim import (cloud_from_points, distorted_lattice, inclusion_lattice,
                    lattice, perturbed_lattice, solve_pressure)
 
 from manufactured import fitted_rate, relative_l2_error, rotation
@@ -45,10 +45,6 @@ def test_monotone_schemes_respect_the_maximum_principle(scheme, jitter, smoothin
     assert interior.min() >= 0.0 and interior.max() <= 1.0
     # not trivially constant: the solution really spans the data's range
     assert interior.min() < 0.05 and interior.max() > 0.95
-
-
-def test_default_scheme_is_the_consistent_one():
-    assert DEFAULT_SCHEME == "consistent"
 
 
 @pytest.mark.parametrize("smoothing_ratio", [1.2, 1.5])

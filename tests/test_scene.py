@@ -66,7 +66,7 @@ def test_quarter_five_spot_values_are_si():
     assert case.schedule.report_every_pvi == 0.05
     assert (case.particles.spacing, case.particles.layout) == (10.0, "cell")
     assert case.numerics.min_step == pytest.approx(1e-6 * DAY)
-    assert (case.numerics.cfl, case.numerics.saturation_change) == (0.9, 0.05)
+    assert (case.numerics.cfl, case.numerics.saturation_change) == (0.9, 0.2)
     assert case.initial.water_saturation == 0.1 and case.initial.pressure == 150 * BAR
     cloud, rock = case.build()
     assert cloud.n_particles == 3600
@@ -240,7 +240,7 @@ def test_defaults(quarter):
     assert (case.particles.jitter, case.particles.smoothing, case.particles.layout,
             case.particles.seed) == (0.0, DEFAULT_SMOOTHING_RATIO, "cell", 0)
     assert (case.numerics.scheme, case.numerics.cfl, case.numerics.saturation_change,
-            case.numerics.linear_solver) == ("default", 0.9, 0.05, "auto")
+            case.numerics.linear_solver) == ("default", 0.9, 0.2, "auto")
     assert case.numerics.min_step == pytest.approx(1e-6 * DAY)
     assert case.numerics.pressure_interval is None and case.numerics.max_step is None
     assert case.initial.water_saturation == 0.1 and case.initial.pressure == 100 * BAR

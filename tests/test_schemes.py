@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from resim import DEFAULT_SCHEME, SCHEMES, PressureSystem, lattice, perturbed_lattice
+from resim import (DEFAULT_SCHEME, SCHEMES, PressureSystem, inclusion_lattice, lattice,
+                   perturbed_lattice)
 from resim.boundary import parse_flux_boundary
 from resim.schemes import scheme_class
 
@@ -93,6 +94,25 @@ def test_consistent_fill_matches_dense_twin(twin_cloud, with_flux_rows):
             "kab,kb->ka", tensor[rows], flux.normals[rows])
     twin, _ = reference.consistent_matrix(cloud.points, cloud.volumes, cloud.smoothing, tensor,
                                           first_moment)
+    assert np.abs(ours - twin).max() < 1e-10 * np.abs(twin).max()
+
+
+@pytest.mark.parametrize("scheme", ALL_SCHEMES)
+def test_fill_with_interface_particles_matches_dense_twin(scheme):
+    # An inclusion cloud: region 1 inside the circle, interface particles on it. Pair means
+    # across an interface particle take the other particle's mobility (pair_means.py).
+    cloud = inclusion_lattice([0, 0], [1, 1], 0.125, [0.5, 0.5], 0.3, smoothing_ratio=1.4)
+    assert cloud.interface.sum() >= 10
+    isotropic = scheme == "scalar"
+    tensor = random_spd_field(cloud.n_particles, 2, seed=3, isotropic=isotropic)
+    tensor[cloud.region == 1] *= 100.0
+    ours = PressureSystem(cloud, scheme).full_matrix(tensor).toarray()
+    if scheme == "consistent":
+        twin, _ = reference.consistent_matrix(cloud.points, cloud.volumes, cloud.smoothing, tensor,
+                                              interface=cloud.interface)
+    else:
+        geometry = reference.dense_geometry(cloud.points, cloud.volumes, cloud.smoothing)
+        twin = reference.paper_matrix(scheme, geometry, tensor, interface=cloud.interface)
     assert np.abs(ours - twin).max() < 1e-10 * np.abs(twin).max()
 
 
