@@ -60,9 +60,33 @@ def choose_solver(method, nnz):
     return "direct" if nnz <= DIRECT_LIMIT else "gmres-amg"
 
 
-def solve_linear(matrix, rhs, method="auto", *, rtol=1e-10, x0=None, max_iterations=500):
-    """Solve matrix (n, n) x = rhs (n,); returns (x (n,), LinearSolveInfo)."""
+FALLBACK_LIMIT = 20_000_000
+"""Most non-zeros for which ``auto`` falls back to the direct solver when AMG fails."""
+
+
+def solve_linear(matrix, rhs, method="auto", *, rtol=1e-10, x0=None, max_iterations=60):
+    """Solve matrix (n, n) x = rhs (n,); returns (x (n,), LinearSolveInfo).
+
+    ``auto`` takes the direct solver for small systems and for systems with a zero
+    diagonal entry (the bordered zero-mean system), else AMG-preconditioned GMRES,
+    falling back to the direct solver when that fails (the two-ring schemes are not
+    AMG-friendly). max_iterations counts GMRES restarts of 50, or BiCGSTAB steps.
+    """
     matrix = sp.csr_matrix(matrix)
+    if method == "auto":
+        chosen = choose_solver(method, matrix.nnz)
+        if chosen == "direct" or np.any(matrix.diagonal() == 0):
+            return _solve_named(matrix, rhs, "direct", rtol, x0, max_iterations)
+        try:
+            return _solve_named(matrix, rhs, chosen, rtol, x0, max_iterations)
+        except (LinearSolverError, RuntimeError, ZeroDivisionError):
+            if matrix.nnz > FALLBACK_LIMIT:
+                raise
+            return _solve_named(matrix, rhs, "direct", rtol, x0, max_iterations)
+    return _solve_named(matrix, rhs, method, rtol, x0, max_iterations)
+
+
+def _solve_named(matrix, rhs, method, rtol, x0, max_iterations):
     method = choose_solver(method, matrix.nnz)
     start = time.perf_counter()
     if method == "direct":
@@ -106,7 +130,7 @@ class ReusedPreconditioner:
         """x (n,) and LinearSolveInfo, as :func:`solve_linear`."""
         matrix = sp.csr_matrix(matrix)
         method = choose_solver(self.method, matrix.nnz)
-        if method == "direct":
+        if method == "direct" or np.any(matrix.diagonal() == 0):
             return solve_linear(matrix, rhs, "direct", rtol=self.rtol)
         start = time.perf_counter()
         rebuilt = self._preconditioner is None or self._shape != matrix.shape
@@ -114,7 +138,7 @@ class ReusedPreconditioner:
             self._build(matrix, method)
         setup = time.perf_counter() - start
         x, iterations = _krylov(matrix, rhs, self._preconditioner, method.split("-")[0],
-                                self.rtol, x0, 500)
+                                self.rtol, x0, 20)
         residual = _relative_residual(matrix, x, rhs)
         if not rebuilt and (residual > 10 * self.rtol or
                             iterations > 2 * self._built_iterations + 5):
@@ -123,6 +147,8 @@ class ReusedPreconditioner:
         if rebuilt:
             self._built_iterations = iterations
         if not residual <= 10 * self.rtol:
+            if self.method == "auto":
+                return solve_linear(matrix, rhs, "direct", rtol=self.rtol)
             raise LinearSolverError(f"{method} stopped at relative residual {residual:.3g} after "
                                     f"{iterations} iterations (tolerance {self.rtol:g})")
         elapsed = time.perf_counter() - start - setup

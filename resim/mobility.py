@@ -57,8 +57,10 @@ def check_spd(tensor, where="mobility"):
 
 
 def _leading_minors_positive(tensor):
-    """(N,) Sylvester's criterion for symmetric (N, d, d) tensors, d <= 3."""
+    """(N,) Sylvester's criterion for symmetric (N, d, d) tensors, d <= 3 (scale-free)."""
     d = tensor.shape[1]
+    scale = np.abs(tensor).max(axis=(1, 2))
+    tensor = tensor / np.where(scale > 0, scale, 1.0)[:, None, None]
     ok = tensor[:, 0, 0] > 0
     if d >= 2:
         ok &= tensor[:, 0, 0] * tensor[:, 1, 1] - tensor[:, 0, 1] * tensor[:, 1, 0] > 0

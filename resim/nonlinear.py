@@ -10,8 +10,11 @@ the system frozen at the unknowns x, so the residual is ``R(x) = A(x) x - b(x)``
   ||R|| decreases (Armijo, factors 1, 1/2, ... 1/64); a step that cannot reduce
   the residual is replaced by a Picard step and recorded as a fallback.
 
-Both record iterations, residual history (||R|| / ||b||) and linear iterations,
-and raise :class:`NonlinearSolverError` when they do not converge.
+Both measure the residual row-scaled by the diagonal of A(x),
+``||D^-1 R|| / ||D^-1 b||``: a mobility driven towards zero cannot fake
+convergence by shrinking its own rows. Both record iterations, residual
+history, step lengths and linear iterations, and raise
+:class:`NonlinearSolverError` when they do not converge.
 """
 
 from dataclasses import dataclass, field
@@ -54,7 +57,7 @@ def picard(problem, x, *, rtol=1e-10, max_iterations=100, linear_solver="auto"):
     """Picard iteration from x (n,); returns (x, NonlinearInfo)."""
     info = NonlinearInfo("picard")
     matrix, rhs = problem.linear_system(x)
-    info.residual_history.append(_relative(matrix, rhs, x))
+    info.residual_history.append(scaled_residual(matrix, rhs, x))
     while info.residual_history[-1] > rtol:
         if info.iterations >= max_iterations:
             _fail(info, max_iterations)
@@ -62,7 +65,7 @@ def picard(problem, x, *, rtol=1e-10, max_iterations=100, linear_solver="auto"):
         info.linear_iterations += linear.iterations
         info.iterations += 1
         matrix, rhs = problem.linear_system(x)
-        info.residual_history.append(_relative(matrix, rhs, x))
+        info.residual_history.append(scaled_residual(matrix, rhs, x))
     info.converged = True
     return x, info
 
@@ -72,15 +75,14 @@ def newton(problem, x, *, rtol=1e-10, max_iterations=50, linear_solver="auto"):
     info = NonlinearInfo("newton")
     matrix, rhs = problem.linear_system(x)
     residual = matrix @ x - rhs
-    scale = max(np.linalg.norm(rhs), 1e-300)
-    info.residual_history.append(np.linalg.norm(residual) / scale)
+    info.residual_history.append(scaled_residual(matrix, rhs, x))
     while info.residual_history[-1] > rtol:
         if info.iterations >= max_iterations:
             _fail(info, max_iterations)
         step, iterations = _newton_step(problem, x, matrix, residual, linear_solver,
                                         forcing=min(1e-2, info.residual_history[-1]))
         info.linear_iterations += iterations
-        x, matrix, rhs, residual, length = _line_search(problem, x, step, residual, scale)
+        x, matrix, rhs, residual, length = _line_search(problem, x, step, matrix, rhs, residual)
         if length == 0.0:
             x, linear = solve_linear(matrix, rhs, linear_solver, rtol=1e-12)
             info.linear_iterations += linear.iterations
@@ -89,7 +91,7 @@ def newton(problem, x, *, rtol=1e-10, max_iterations=50, linear_solver="auto"):
             residual = matrix @ x - rhs
         info.step_lengths.append(length)
         info.iterations += 1
-        info.residual_history.append(np.linalg.norm(residual) / scale)
+        info.residual_history.append(scaled_residual(matrix, rhs, x))
     info.converged = True
     return x, info
 
@@ -120,25 +122,27 @@ def _newton_step(problem, x, matrix, residual, linear_solver, forcing):
     return step, count[0]
 
 
-def _line_search(problem, x, step, residual, scale):
-    """Backtrack until ||R|| decreases; length 0 means no factor worked."""
-    norm = np.linalg.norm(residual)
+def _line_search(problem, x, step, matrix, rhs, residual):
+    """Backtrack until the scaled residual decreases; length 0 means no factor worked."""
+    merit = scaled_residual(matrix, rhs, x)
     for length in (1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625):
         trial = x + length * step
         try:
-            matrix, rhs = problem.linear_system(trial)
-        except ValueError:  # the mobility is not admissible at the trial pressure
-            continue
-        trial_residual = matrix @ trial - rhs
+            trial_matrix, trial_rhs = problem.linear_system(trial)
+        except (ValueError, ZeroDivisionError, FloatingPointError):
+            continue  # the mobility is not admissible at the trial pressure
+        trial_residual = trial_matrix @ trial - trial_rhs
         if np.all(np.isfinite(trial_residual)) and \
-                np.linalg.norm(trial_residual) <= (1.0 - 1e-4 * length) * norm:
-            return trial, matrix, rhs, trial_residual, length
-    matrix, rhs = problem.linear_system(x)
+                scaled_residual(trial_matrix, trial_rhs, trial) <= (1.0 - 1e-4 * length) * merit:
+            return trial, trial_matrix, trial_rhs, trial_residual, length
     return x, matrix, rhs, residual, 0.0
 
 
-def _relative(matrix, rhs, x):
-    return np.linalg.norm(matrix @ x - rhs) / max(np.linalg.norm(rhs), 1e-300)
+def scaled_residual(matrix, rhs, x):
+    """||D^-1 (A x - b)|| / ||D^-1 b|| with D = |diag A| (1 where the diagonal is zero)."""
+    diagonal = np.abs(matrix.diagonal())
+    diagonal[diagonal == 0] = 1.0
+    return np.linalg.norm((matrix @ x - rhs) / diagonal) / max(np.linalg.norm(rhs / diagonal), 1e-300)
 
 
 def _fail(info, max_iterations):

@@ -91,7 +91,7 @@ def _solve_nonlinear(system, mobility, source, method, solver, rtol, initial, in
     problem = FrozenMobilityProblem(system, mobility, source)
     start = time.perf_counter()
     guess = system.reduce(np.zeros(system.n_particles) if initial is None
-                          else _source(initial, system.n_particles))
+                          else _particle_values(initial, system.n_particles, "initial"))
     iterate = newton if method == "newton" else picard
     unknowns, info.nonlinear = iterate(problem, guess, rtol=rtol, linear_solver=solver)
     info.solve_seconds = time.perf_counter() - start
@@ -117,13 +117,15 @@ def _cloud(points, smoothing, volumes, neumann):
 
 
 def _source(source, n):
-    if source is None:
-        return np.zeros(n)
-    values = np.asarray(source, dtype=float)
+    return np.zeros(n) if source is None else _particle_values(source, n, "source")
+
+
+def _particle_values(values, n, name):
+    values = np.asarray(values, dtype=float)
     if values.ndim == 0:
         values = np.full(n, float(values))
     if values.shape != (n,):
-        raise ValueError(f"source must have shape ({n},), one value per particle; got {values.shape}")
+        raise ValueError(f"{name} must have shape ({n},), one value per particle; got {values.shape}")
     if not np.all(np.isfinite(values)):
-        raise ValueError("source must be finite")
+        raise ValueError(f"{name} must be finite")
     return values

@@ -14,6 +14,9 @@ from .boundary import Dirichlet, FluxBoundary
 from .mobility import check_isotropic
 from .schemes import scheme_class
 
+DEGENERATE_ROW = 1e-8
+"""A row whose diagonal is below this fraction of the median diagonal has degenerated."""
+
 BALANCE_TOLERANCE = 1e-2
 """Largest relative imbalance of sources and boundary fluxes accepted without a datum."""
 
@@ -48,9 +51,24 @@ class PressureSystem:
         if self.scheme.isotropic_only:
             check_isotropic(tensor, self.scheme.name)
         data = self.scheme.fill(tensor, self.flux)
+        self._check_rows(data)
         if diagonal is not None:
             data[self.scheme.diagonal_position] += diagonal
         return self.scheme.matrix(data)
+
+    def _check_rows(self, data):
+        """Raise ValueError where a free particle's row vanished (degenerate stencil)."""
+        magnitude = np.abs(data[self.scheme.diagonal_position])
+        free = ~self.dirichlet.mask
+        typical = np.median(magnitude[free]) if free.any() else 0.0
+        vanished = free & ~(magnitude > DEGENERATE_ROW * typical)
+        if vanished.any():
+            i = int(np.flatnonzero(vanished)[0])
+            raise ValueError(
+                f"the {self.scheme.name!r} stencil of particle {i} at {self.cloud.points[i].tolist()} "
+                f"degenerates (its row vanishes: |diagonal| {magnitude[i]:.3g} against a typical "
+                f"{typical:.3g}); its neighbours are (nearly) collinear or coplanar. Increase the "
+                "smoothing ratio, move the particle, or use scheme 'consistent' or 'tensor'.")
 
     def full_rhs(self, source):
         """(N,) right-hand side of every row before Dirichlet elimination."""

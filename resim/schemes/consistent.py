@@ -35,10 +35,10 @@ import numba
 import numpy as np
 
 from ..kernel import pair_factor, pair_factor_scale
-from ..small_linalg import robust_inverse, symmetric_inverse_small
+from ..small_linalg import robust_inverse
 from ..sparsity import one_ring_pattern
 from .base import Scheme
-from .pair_means import tensor_pair_mean
+from .pair_means import normalised_inverses, tensor_pair_mean
 
 
 def moment_count(dimension):
@@ -143,9 +143,7 @@ def fill_consistent(points, volumes, offsets, indices, smoothing, moment_inverse
     """Write -L (off-diagonal -T_IJ, diagonal sum_J T_IJ) into data (nnz,)."""
     n, d = points.shape
     k_count = d + d * (d + 1) // 2
-    inverses = np.empty((n, d, d))
-    for i in range(n):
-        symmetric_inverse_small(tensor[i], inverses[i])
+    scales, inverses = normalised_inverses(tensor)
     basis = np.empty(k_count)
     eta = np.empty(k_count)
     x = np.empty(d)
@@ -170,7 +168,7 @@ def fill_consistent(points, volumes, offsets, indices, smoothing, moment_inverse
                 for k in range(k_count):
                     value += moment_inverse[i, k, e] * basis[k]
                 eta[e] = value
-            tensor_pair_mean(tensor, inverses, interface, i, j, pair)
+            tensor_pair_mean(tensor, scales, inverses, interface, i, j, pair)
             total = 0.0
             for a in range(d):
                 total += eta[a] * smoothing * first_moment[i, a]

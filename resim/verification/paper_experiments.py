@@ -84,20 +84,27 @@ def quadratic_operator_checks(schemes, smoothing_ratio, spacing=BASE_SPACING):
 
 
 def linear_errors(check):
-    """{"absolute": max |error|, "relative": absolute / max |exact| (or / round-off scale
-    when the exact operator vanishes)}; NaN for a refused check."""
+    """{"absolute": max |error|, "relative": absolute / max |exact| (or / the round-off scale
+    when the exact operator vanishes), "off boundary": max |error| without the boundary
+    particles (their rows are replaced by Dirichlet data in every solve)}; NaN if refused."""
     if check.numerical is None:
-        return {"absolute": float("nan"), "relative": float("nan")}
-    absolute = float(np.abs(check.error).max())
+        return dict.fromkeys(("absolute", "relative", "off boundary"), float("nan"))
+    error = np.abs(check.error)
+    absolute = float(error.max())
     reference = float(np.abs(check.exact).max())
-    return {"absolute": absolute, "relative": absolute / (reference if reference > 0 else check.scale)}
+    return {"absolute": absolute,
+            "relative": absolute / (reference if reference > 0 else check.scale),
+            "off boundary": float(error[~check.cloud.boundary_mask].max())}
 
 
 def particle_zones(cloud):
-    """{"interior", "near boundary", "on boundary"} -> (N,) masks: distance to the box
-    boundary >= 2h, < 2h (boundary particles included), and the boundary particles."""
-    near = distance_to_box_boundary(cloud.points) < 2.0 * cloud.smoothing
-    return {"interior": ~near, "near boundary": near, "on boundary": cloud.boundary_mask}
+    """{zone: (N,) mask} by distance to the box boundary: the boundary particles, those
+    within 2h (boundary included), the interior beyond 2h, and beyond 4h (out of reach of
+    the two-ring stencils' boundary rows)."""
+    distance = distance_to_box_boundary(cloud.points)
+    support = 2.0 * cloud.smoothing
+    return {"on boundary": cloud.boundary_mask, "within 2h": distance < support,
+            "beyond 2h": distance >= support, "beyond 4h": distance >= 2.0 * support}
 
 
 def zone_errors(check):
