@@ -7,6 +7,7 @@ pressure, the zero-mean datum. :meth:`PressureSystem.reduced` refills the values
 for a mobility field and returns the linear system in the free unknowns.
 """
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
@@ -156,13 +157,36 @@ def _build_scheme(cls, cloud):
 
 def _free_selection(scheme, fixed):
     """CSR (indptr, indices) of S restricted to free rows and columns, and data positions."""
-    n = fixed.size
-    rows = np.repeat(np.arange(n), np.diff(scheme.indptr))
-    keep = ~fixed[rows] & ~fixed[scheme.indices]
-    renumber = np.cumsum(~fixed) - 1
-    positions = np.flatnonzero(keep)
-    indices = renumber[scheme.indices[positions]]
-    counts = np.bincount(renumber[rows[positions]], minlength=int((~fixed).sum()))
-    indptr = np.zeros(counts.size + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
-    return indptr, indices, positions
+    return _select_free(scheme.indptr, scheme.indices, fixed)
+
+
+@numba.njit(cache=True)
+def _select_free(indptr, indices, fixed):
+    n = fixed.shape[0]
+    renumber = np.empty(n, dtype=np.int64)
+    count = 0
+    for i in range(n):
+        renumber[i] = count
+        if not fixed[i]:
+            count += 1
+    kept = 0
+    for i in range(n):
+        if not fixed[i]:
+            for position in range(indptr[i], indptr[i + 1]):
+                if not fixed[indices[position]]:
+                    kept += 1
+    new_indptr = np.zeros(count + 1, dtype=np.int64)
+    new_indices = np.empty(kept, dtype=np.int64)
+    positions = np.empty(kept, dtype=np.int64)
+    k = 0
+    for i in range(n):
+        if fixed[i]:
+            continue
+        for position in range(indptr[i], indptr[i + 1]):
+            j = indices[position]
+            if not fixed[j]:
+                new_indices[k] = renumber[j]
+                positions[k] = position
+                k += 1
+        new_indptr[renumber[i] + 1] = k
+    return new_indptr, new_indices, positions
