@@ -37,13 +37,17 @@ class RunSummary:
     total_seconds: float
     max_balance_relative: float
     failures: int
+    max_rate_imbalance: float = 0.0
+
 
     def text(self):
         return (f"{self.steps} transport steps, {self.pressure_solves} pressure solves, "
                 f"{self.reports} reports; wall {self.total_seconds:.2f} s = pressure "
                 f"{self.pressure_seconds:.2f} + transport {self.transport_seconds:.2f} + output "
                 f"{self.output_seconds:.2f} s; max |water balance| = "
-                f"{self.max_balance_relative:.2e} of the pore volume; {self.failures} retried steps")
+                f"{self.max_balance_relative:.2e} of the pore volume; {self.failures} retried steps; "
+                f"largest well-rate imbalance of the meshless operator absorbed by the BHP wells "
+                f"{self.max_rate_imbalance:.2e}")
 
 
 def run(case_or_path, output=None, *, restart=False, progress=False, return_summary=False):
@@ -91,7 +95,7 @@ def _run_to_file(case, path, restart, progress):
             bar.close()
     summary = RunSummary(state.steps, state.pressure_solves, state.reports, timers.pressure,
                          timers.transport, timers.output, clock.perf_counter() - started,
-                         recorder.max_balance, len(timers.failures))
+                         recorder.max_balance, len(timers.failures), recorder.max_imbalance)
     if progress:
         print(summary.text())
     return summary
@@ -103,6 +107,7 @@ class _Recorder:
     def __init__(self, setup, writer, timers):
         self.setup, self.writer, self.timers = setup, writer, timers
         self.max_balance = 0.0
+        self.max_imbalance = 0.0
         self.oil_in_place = float(setup.pore_volume @ (1.0 - setup.initial_saturation))
 
     def __call__(self, state, interval):
@@ -110,6 +115,7 @@ class _Recorder:
         state.reports += 1
         record = report_record(self.setup, state, interval, self.oil_in_place)
         self.max_balance = max(self.max_balance, abs(record["water_volume_balance_relative"]))
+        self.max_imbalance = max(self.max_imbalance, interval.balance_correction)
         self.writer.append(state.time, record)
         self.timers.output += clock.perf_counter() - start
 
