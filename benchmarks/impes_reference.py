@@ -56,6 +56,8 @@ TIME_TARGET = (120 * 120, 30.0)   # (particles, max total s)
 # transport steps about the same at every size (~60 explicit, ~10 local-implicit).
 SCALING_PVI_PER_M2 = 5e-5
 SCALING_REPORTS = 3            # reports in the short run -> at least 4 pressure updates
+SCALING_WELL_RADIUS = 0.01     # [m]: the case's 0.1 m exceeds the Peaceman equivalent radius
+#                                (0.08 x spacing) below 1.25 m spacing; used at every scaling size
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -157,12 +159,15 @@ def warm_up(case_path, transport):
         resim.run(case, return_summary=True)
 
 
-def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi):
+def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi, well_radius=None):
     import numpy as np
 
     import resim
 
     case = configure(resim.load_case(case_path), spacing, transport, end_pvi, report_every_pvi)
+    if well_radius is not None:
+        for well in case.wells:
+            well.radius = well_radius
     cpu = time.process_time()
     start = time.perf_counter()
     dataset, summary = resim.run(case, return_summary=True)
@@ -198,7 +203,8 @@ def worker_resim(args):
     warm = time.perf_counter() - start
     if args.worker == "scaling":
         end = SCALING_PVI_PER_M2 * args.spacing ** 2 if args.end_pvi is None else args.end_pvi
-        result = run_resim(args.case, args.spacing, args.transport_one, end, end / SCALING_REPORTS)
+        result = run_resim(args.case, args.spacing, args.transport_one, end, end / SCALING_REPORTS,
+                           well_radius=SCALING_WELL_RADIUS)
     else:
         result = run_resim(args.case, args.spacing, args.transport_one, END_PVI,
                            args.report_every_pvi)
@@ -209,19 +215,198 @@ def worker_resim(args):
 
 # ----------------------------------------------------------------------------- open-DARTS worker
 
+DARTS_DT_FIRST = 0.01      # [day]
+DARTS_DT_MAX = 10.0        # [day] (the open-DARTS default)
+DARTS_OBL_P_STEP = 5.0     # [bar] OBL grid; 1 bar and 1e-3 gave the same results 4x slower
+DARTS_OBL_Z_STEP = 5e-3
+DARTS_COMPRESSIBILITY = 1e-5   # [1/bar] both phases; rock 1e-6 1/bar (open-DARTS default)
+DARTS_ZERO = 1e-10
+
+
 def worker_darts(args):
-    """Run the scenario in open-DARTS (import darts before numpy: its wheel ships libstdc++)."""
+    """Subprocess entry of the open-DARTS run; prints {"missing": ...} if it is not installed.
+
+    ``darts.engines`` is imported before numpy: the open-DARTS wheel ships a newer
+    libstdc++ than the system's, and numpy's C++ parts would otherwise load the older one
+    first (``GLIBCXX_3.4.32 not found``).
+    """
     try:
-        import darts  # noqa: F401
+        import darts.engines  # noqa: F401
     except ImportError as error:
         print(RESULT_MARKER + json.dumps({"missing": f"{type(error).__name__}: {error}"}), flush=True)
         return
-    import darts_quarter_five_spot as model  # benchmarks/darts_quarter_five_spot.py
-
     scenario = json.loads(args.scenario)
-    result = model.run(scenario, args.spacing, args.report_every_pvi, END_PVI)
+    result = run_darts(scenario, args.spacing, args.report_every_pvi, END_PVI)
     result["peak_mb"] = peak_rss_mb()
+    try:
+        from importlib.metadata import version
+
+        result["version"] = version("open-darts")
+    except Exception:  # noqa: BLE001 - the version is informative only
+        result["version"] = "?"
     print(RESULT_MARKER + json.dumps(result), flush=True)
+
+
+def run_darts(scenario, spacing, report_every_pvi, end_pvi):
+    """The scenario in open-DARTS: structured grid, TPFA, fully implicit dead-oil physics.
+
+    Same box, rock, fluids, Corey curves, wells (corner cells) and controls as the resim
+    case; both phases slightly compressible (open-DARTS has no incompressible mode).
+    Reports every ``report_every_pvi`` (run(days) per report); at each report the producer
+    water cut is f_w(S_w) of the producer's cell (what a well produces from its block),
+    the recovery is the oil mass that left the reservoir over the initial oil mass and
+    the PVI is injection rate x time / pore volume.
+    """
+    import contextlib
+    import shutil
+    import tempfile
+
+    import numpy as np
+    from darts.engines import redirect_darts_output, well_control_iface
+    from darts.input.input_data import InputData
+    from darts.models.darts_model import DartsModel
+    from darts.physics.dead_oil import DeadOil
+    from darts.physics.properties.basic import ConstFunc, PhaseRelPerm
+    from darts.physics.properties.density import DensityBasic
+    from darts.reservoirs.struct_reservoir import StructReservoir
+
+    md, bar, cp, day = 9.869233e-16, 1e5, 1e-3, 86400.0
+    sc = scenario
+    lengths = np.subtract(sc["upper"], sc["lower"])
+    nx, ny = (int(round(v / spacing)) for v in lengths)
+    thickness = sc["thickness"]
+
+    class QuarterFiveSpot(DartsModel):
+        def __init__(self):
+            super().__init__()
+            self.timer.node["initialization"].start()
+            k = sc["permeability"] / md
+            self.reservoir = StructReservoir(self.timer, nx=nx, ny=ny, nz=1, dx=spacing,
+                                             dy=spacing, dz=thickness, permx=k, permy=k,
+                                             permz=k, poro=sc["porosity"], depth=2000.0)
+            idata = InputData(type_hydr="isothermal", type_mech="none", init_type="uniform")
+            idata.fluid.components = ["w", "o"]   # component i lives in phase i
+            idata.fluid.phases = ["water", "oil"]
+            idata.fluid.Mw = [1.0, 1.0]
+            idata.fluid.density = {
+                "water": DensityBasic(dens0=sc["water_density"], compr=DARTS_COMPRESSIBILITY),
+                "oil": DensityBasic(dens0=sc["oil_density"], compr=DARTS_COMPRESSIBILITY)}
+            idata.fluid.viscosity = {"water": ConstFunc(sc["water_viscosity"] / cp),
+                                     "oil": ConstFunc(sc["oil_viscosity"] / cp)}
+            # PhaseRelPerm: water kr = 0 below 'sgr', kr = kre above 1 - 'swc'; oil kr = 0
+            # below 'swc' (of oil), kre above 1 - 'sgr'; denominator 1 - swc - sgr
+            idata.fluid.rel_perm = {
+                "water": PhaseRelPerm("water", swc=sc["sor"], sgr=sc["swc"], kre=sc["krw_max"],
+                                      n=sc["nw"]),
+                "oil": PhaseRelPerm("oil", swc=sc["sor"], sgr=sc["swc"], kre=sc["kro_max"],
+                                    n=sc["no"])}
+            idata.obl.p_step, idata.obl.p_origin = DARTS_OBL_P_STEP, 1.0
+            idata.obl.z_step, idata.obl.z_origin = DARTS_OBL_Z_STEP, DARTS_ZERO
+            idata.obl.epsilon_z = DARTS_ZERO
+            self.physics = DeadOil(idata, self.timer, thermal=False)
+            self.timer.node["initialization"].stop()
+
+        def set_wells(self, verbose=None):
+            for w in sc["wells"]:
+                i = 1 if w["position"][0] < sc["lower"][0] + lengths[0] / 2 else nx
+                j = 1 if w["position"][1] < sc["lower"][1] + lengths[1] / 2 else ny
+                self.reservoir.add_well(w["name"])
+                self.reservoir.add_perforation(w["name"], (i, j, 1), well_diameter=2 * w["radius"],
+                                               skin=w["skin"])
+
+        def set_solver(self):
+            self.ts_control.dt_first = DARTS_DT_FIRST
+            self.ts_control.dt_max = DARTS_DT_MAX
+            super().set_solver()
+
+        def set_initial_conditions(self):
+            sw = sc["initial_water_saturation"]
+            water, oil = sw * sc["water_density"], (1 - sw) * sc["oil_density"]
+            self.physics.set_initial_conditions_from_array(
+                self.reservoir.mesh, {"pressure": sc["initial_pressure"] / bar,
+                                      "w": water / (water + oil)})
+
+        def set_well_controls(self):
+            wells = {w["name"]: w for w in sc["wells"]}
+            for well in self.reservoir.wells:
+                w = wells[well.name]
+                injector = w["type"] == "injector"
+                composition = [1.0 - DARTS_ZERO] if injector else None
+                if w["rate"] is not None:
+                    self.physics.set_well_controls(
+                        wctrl=well.control, control_type=well_control_iface.VOLUMETRIC_RATE,
+                        is_inj=injector, target=w["rate"] * day,
+                        phase_name="water" if injector else None, inj_composition=composition)
+                    if w["bhp_limit"] is not None:
+                        self.physics.set_well_controls(
+                            wctrl=well.constraint, control_type=well_control_iface.BHP,
+                            is_inj=injector, target=w["bhp_limit"] / bar,
+                            inj_composition=composition)
+                else:
+                    self.physics.set_well_controls(
+                        wctrl=well.control, control_type=well_control_iface.BHP,
+                        is_inj=injector, target=w["bhp"] / bar, inj_composition=composition)
+
+    injection = sum(w["rate"] for w in sc["wells"] if w["type"] == "injector")  # [m^3/s]
+    pore_volume = sc["porosity"] * lengths[0] * lengths[1] * thickness
+    interval_days = report_every_pvi * pore_volume / injection / day
+    producer = next(w for w in sc["wells"] if w["type"] == "producer")
+    p_i = 0 if producer["position"][0] < sc["lower"][0] + lengths[0] / 2 else nx - 1
+    p_j = 0 if producer["position"][1] < sc["lower"][1] + lengths[1] / 2 else ny - 1
+    producer_cell = p_j * nx + p_i
+    rock_compressibility = 1e-6
+
+    def saturation_and_oil(x, n):
+        p, zw = x[0:2 * n:2], x[1:2 * n:2]
+        rho_w = sc["water_density"] * (1 + DARTS_COMPRESSIBILITY * (p - 1.0))
+        rho_o = sc["oil_density"] * (1 + DARTS_COMPRESSIBILITY * (p - 1.0))
+        vw, vo = zw / rho_w, (1 - zw) / rho_o
+        sw = vw / (vw + vo)
+        oil_mass = (sc["porosity"] * (1 + rock_compressibility * (p - 1.0)) * (1 - sw) * rho_o).sum()
+        return sw, oil_mass
+
+    def fractional_flow(sw):
+        s = np.clip((sw - sc["swc"]) / (1 - sc["swc"] - sc["sor"]), 0.0, 1.0)
+        lw = sc["krw_max"] * s ** sc["nw"] / sc["water_viscosity"]
+        lo = sc["kro_max"] * (1 - s) ** sc["no"] / sc["oil_viscosity"]
+        return lw / (lw + lo)
+
+    folder = tempfile.mkdtemp(prefix="darts_qfs_")
+    try:
+        redirect_darts_output(os.path.join(folder, "darts.log"))
+        with contextlib.redirect_stdout(sys.stderr):
+            start = time.perf_counter()
+            cpu = time.process_time()
+            model = QuarterFiveSpot()
+            model.verbose = 0
+            model.init()
+            model.set_output(output_folder=folder, save_initial=False, verbose=0)
+            init_seconds = time.perf_counter() - start
+            n = model.reservoir.mesh.n_res_blocks
+            x = np.array(model.physics.engine.X, copy=False)
+            sw, oil0 = saturation_and_oil(x, n)
+            pvi, cut, recovery = [0.0], [float(fractional_flow(sw[producer_cell]))], [0.0]
+            reports = int(round(end_pvi / report_every_pvi))
+            for _ in range(reports):
+                model.run(interval_days, save_well_data=False, save_well_data_after_run=False,
+                          save_reservoir_data=False, verbose=0)
+                x = np.array(model.physics.engine.X, copy=False)
+                sw, oil = saturation_and_oil(x, n)
+                pvi.append(model.physics.engine.t * day * injection / pore_volume)
+                cut.append(float(fractional_flow(sw[producer_cell])))
+                recovery.append(float(1.0 - oil / oil0))
+            total = time.perf_counter() - start
+            cpu = time.process_time() - cpu
+            stats = model.nonlinear_solver.stats
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    return {"n_side": nx, "cells": nx * ny, "init_s": init_seconds, "total_s": total,
+            "cpu_s": cpu, "steps": int(stats.n_timesteps_total),
+            "wasted_steps": int(stats.n_timesteps_wasted), "newton": int(stats.n_newton_total),
+            "linear": int(stats.n_linear_total),
+            "breakthrough_pvi": breakthrough_pvi(pvi, cut),
+            "water_cut": value_at(pvi, cut, END_PVI), "recovery": value_at(pvi, recovery, END_PVI),
+            "end_pvi": pvi[-1]}
 
 
 # ----------------------------------------------------------------------------- driver
@@ -347,16 +532,18 @@ def target_lines(results):
 def darts_table(darts_results, resim_results):
     li = {r["spacing_m"]: r for r in resim_results
           if "failed" not in r and r["transport"] == "local-implicit"}
-    headers = ["grid", "cells", "DARTS total s", "DARTS steps", "newton its", "linear its",
+    headers = ["grid", "cells", "DARTS total s", "DARTS cpu s", "resim LI total s",
+               "DARTS steps", "newton its", "linear its",
                "BT PVI", "WC@1", "RF@1", "resim(LI)/DARTS time", "BT resim-DARTS",
                "WC resim-DARTS", "RF resim-DARTS"]
     rows = []
     for d in darts_results:
         if "failed" in d:
-            rows.append([f"{d['spacing_m']:g} m"] + ["-"] * 11 + [d["failed"][:60]])
+            rows.append([f"{d['spacing_m']:g} m"] + ["-"] * 13 + [d["failed"][:60]])
             continue
         r = li.get(d["spacing_m"])
         rows.append([f"{d['n_side']}x{d['n_side']}", f"{d['cells']:,}", fmt(d["total_s"], ".2f"),
+                     fmt(d["cpu_s"], ".2f"), fmt(None if r is None else r["total_s"], ".2f"),
                      str(d["steps"]), str(d.get("newton", "-")), str(d.get("linear", "-")),
                      fmt(d["breakthrough_pvi"], ".3f"), fmt(d["water_cut"], ".3f"),
                      fmt(d["recovery"], ".3f"),
@@ -370,33 +557,40 @@ def darts_table(darts_results, resim_results):
 
 
 def scaling_table(results):
+    """Cost per particle and step of the short runs, and the growth exponents in N."""
     import numpy as np
 
     headers = ["transport", "grid", "particles", "end PVI", "p solves", "steps", "setup s",
                "pressure s", "transport s", "output s", "total s", "peak MB",
-               "µs/(particle·p solve)", "µs/(particle·step)", "total s/step",
-               "(total/step)/(N ln N) rel."]
-    rows = []
+               "µs/(particle·p solve)", "µs/(particle·step)", "(p+t) s/step", "total s/step",
+               "(p+t)/step/(N ln N) rel.", "total/step/(N ln N) rel."]
     good = [r for r in results if "failed" not in r]
-    reference = {}
+    first = {}
     for r in good:
-        per_step = r["total_s"] / max(r["steps"], 1)
-        norm = per_step / (r["particles"] * math.log(r["particles"]))
-        reference.setdefault(r["transport"], norm)
-        r["per_step_s"] = per_step
-        r["pressure_us"] = 1e6 * r["pressure_s"] / max(r["pressure_solves"], 1) / r["particles"]
-        r["transport_us"] = 1e6 * r["transport_s"] / max(r["steps"], 1) / r["particles"]
-        r["nlogn_ratio"] = norm / reference[r["transport"]]
+        steps = max(r["steps"], 1)
+        r["stepping_per_step_s"] = (r["pressure_s"] + r["transport_s"]) / steps
+        r["total_per_step_s"] = r["total_s"] / steps
+        r["pressure_per_solve_s"] = r["pressure_s"] / max(r["pressure_solves"], 1)
+        r["transport_per_step_s"] = r["transport_s"] / steps
+        r["pressure_us"] = 1e6 * r["pressure_per_solve_s"] / r["particles"]
+        r["transport_us"] = 1e6 * r["transport_per_step_s"] / r["particles"]
+        nlogn = r["particles"] * math.log(r["particles"])
+        base = first.setdefault(r["transport"], (r["stepping_per_step_s"] / nlogn,
+                                                 r["total_per_step_s"] / nlogn))
+        r["stepping_nlogn_rel"] = r["stepping_per_step_s"] / nlogn / base[0]
+        r["total_nlogn_rel"] = r["total_per_step_s"] / nlogn / base[1]
+    rows = []
     for r in results:
         if "failed" in r:
-            rows.append([r["transport"], f"{r['spacing_m']:g} m"] + ["-"] * 13 + [r["failed"][:60]])
+            rows.append([r["transport"], f"{r['spacing_m']:g} m"] + ["-"] * 15 + [r["failed"][:60]])
             continue
         rows.append([r["transport"], grid_label(r), f"{r['particles']:,}", fmt(r["end_pvi"], ".2e"),
                      str(r["pressure_solves"]), str(r["steps"]), fmt(r["setup_s"], ".2f"),
                      fmt(r["pressure_s"], ".2f"), fmt(r["transport_s"], ".3f"),
                      fmt(r["output_s"], ".2f"), fmt(r["total_s"], ".2f"), fmt(r["peak_mb"], ".0f"),
-                     fmt(r["pressure_us"], ".1f"), fmt(r["transport_us"], ".3f"),
-                     fmt(r["per_step_s"], ".3f"), fmt(r["nlogn_ratio"], ".2f")])
+                     fmt(r["pressure_us"], ".2f"), fmt(r["transport_us"], ".3f"),
+                     fmt(r["stepping_per_step_s"], ".3f"), fmt(r["total_per_step_s"], ".3f"),
+                     fmt(r["stepping_nlogn_rel"], ".2f"), fmt(r["total_nlogn_rel"], ".2f")])
     lines = [markdown(headers, rows), ""]
     for transport in dict.fromkeys(r["transport"] for r in good):
         subset = [r for r in good if r["transport"] == transport]
@@ -404,23 +598,21 @@ def scaling_table(results):
             continue
         n = np.array([r["particles"] for r in subset], float)
         fits = []
-        for label, key in (("total per step", "per_step_s"),
-                           ("pressure solve", None), ("transport step", None),
+        for label, key in (("(pressure + transport) per step", "stepping_per_step_s"),
+                           ("total per step", "total_per_step_s"),
+                           ("one pressure solve", "pressure_per_solve_s"),
+                           ("one transport step", "transport_per_step_s"),
                            ("setup", "setup_s")):
-            if key is None:
-                values = np.array([(r["pressure_s"] / max(r["pressure_solves"], 1)) if
-                                   label == "pressure solve" else
-                                   (r["transport_s"] / max(r["steps"], 1)) for r in subset])
-            else:
-                values = np.array([r[key] for r in subset])
+            values = np.array([r[key] for r in subset])
             if np.all(values > 0):
                 fits.append((label, float(np.polyfit(np.log(n), np.log(values), 1)[0])))
         nlogn = float(np.polyfit(np.log(n), np.log(n * np.log(n)), 1)[0])
         lines.append(f"{transport}: fitted exponent a of cost ~ N^a over "
                      f"{int(n[0]):,}..{int(n[-1]):,} particles: "
-                     + ", ".join(f"{label} {value:.3f}" for label, value in fits)
-                     + f"  (N log N over the same sizes fits a = {nlogn:.3f}; "
-                     f"1 + 1/ln N = {1 + 1 / math.log(n[0]):.3f}..{1 + 1 / math.log(n[-1]):.3f})")
+                     + ", ".join(f"{label} {value:.3f}" for label, value in fits) + ".")
+        lines.append(f"  reference: N log N over the same sizes fits a = {nlogn:.3f} "
+                     f"(1 + 1/ln N = {1 + 1 / math.log(n[-1]):.3f}..{1 + 1 / math.log(n[0]):.3f}); "
+                     "a <= that is 'no faster than N log N'.")
     return "\n".join(lines)
 
 
@@ -495,8 +687,8 @@ def main(argv=None):
     args.scaling = args.scaling or args.scaling_only
     spacings = args.spacings or (QUICK_SPACINGS if args.quick else FULL_SPACINGS)
     case = resim.load_case(args.case)
-    print(f"# resim {resim.__version__} IMPES reference: {os.path.relpath(args.case)} "
-          f"({case.description if hasattr(case, 'description') else ''})".rstrip(" ()"))
+    description = f" ({case.description})" if getattr(case, "description", "") else ""
+    print(f"# resim {resim.__version__} IMPES reference: {os.path.relpath(args.case)}{description}")
     print(f"# machine: {os.cpu_count()} logical CPUs, load average {load_average()} at start; "
           f"BLAS/OpenMP/numba threads in the workers: "
           f"{args.blas_threads if args.blas_threads > 0 else 'inherited'}")
@@ -565,6 +757,12 @@ def main(argv=None):
                     status = d.get("failed", f"total {d.get('total_s', float('nan')):.2f} s")
                     print(f"#   open-DARTS {d['spacing_m']:g} m: {status}")
                 print("\n## open-DARTS on this machine, same scenario\n")
+                print(f"open-DARTS {probe.get('version', '?')}: structured grid, TPFA, fully "
+                      f"implicit dead-oil physics, OBL steps {DARTS_OBL_P_STEP:g} bar / "
+                      f"{DARTS_OBL_Z_STEP:g}, dt_first {DARTS_DT_FIRST:g} day, dt_max "
+                      f"{DARTS_DT_MAX:g} day, phase compressibility {DARTS_COMPRESSIBILITY:g} 1/bar, "
+                      f"wells in the corner cells, run to each report ({args.report_every_pvi:g} "
+                      "PVI) and sampled there like resim; total = model build + init + run.\n")
                 print(darts_table(darts_results, results))
                 rows += [{"transport": "open-darts", **d} for d in darts_results]
             print()
@@ -572,7 +770,8 @@ def main(argv=None):
     if args.scaling:
         scaling = []
         print(f"# scaling runs: end_pvi = {SCALING_PVI_PER_M2:g} * spacing^2, "
-              f"{SCALING_REPORTS} reports (pressure updated at each)")
+              f"{SCALING_REPORTS} reports (pressure updated at each), well radius "
+              f"{SCALING_WELL_RADIUS:g} m")
         for spacing in args.scaling_spacings or SCALING_SPACINGS:
             for transport in transports_of(args.scaling_transport):
                 t0 = time.perf_counter()

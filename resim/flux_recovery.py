@@ -8,7 +8,9 @@ so the pair fluxes it implies are not antisymmetric. Following
    ``W = (V S + (V S)^T) / 2`` off the diagonal (V: bulk volumes, S: system matrix);
 2. the smallest graph-Laplacian potential phi with weights ``w_IJ = |W_IJ|`` that
    restores the prescribed net outflow ``b_I`` of every particle:
-   ``F_IJ = F0_IJ + w_IJ (phi_I - phi_J)``, ``sum_J F_IJ = b_I``.
+   ``F_IJ = F0_IJ + w_IJ (phi_I - phi_J)``, ``sum_J F_IJ = b_I``;
+3. what the iterative solve leaves over (~ its tolerance) is routed along a
+   spanning tree, so the balance holds to round-off.
 
 Particles with a prescribed pressure absorb what is left (phi = 0 there); a closed
 domain needs ``sum_I b_I = 0`` and pins phi at one particle. The result is an
@@ -17,6 +19,7 @@ antisymmetric CSR matrix of volumetric fluxes F_IJ [m^3/s], positive from I to J
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
@@ -55,9 +58,70 @@ def recover_fluxes(matrix, pressure, bulk_volumes, net_outflow, fixed_mask, solv
     potential = _potential(weights, residual, fixed_mask, solver)
     correction = weights.multiply(_pair_difference(weights, -potential)).tocsr()
     flux = (initial + correction).tocsr()
+    flux = _route_remainder(flux, net_outflow, fixed_mask, weights)
     flux.eliminate_zeros()
     return PairFluxes(flux, float(np.abs(correction.data).max(initial=0.0)),
                       float(np.abs(initial.data).max(initial=0.0)))
+
+
+def _route_remainder(flux, net_outflow, fixed_mask, graph):
+    """Make the balance exact to round-off: route what the iterative solve left over.
+
+    The remainder e_I = b_I - sum_J F_IJ (of the order of the solver tolerance) is
+    sent along a breadth-first spanning tree of the pair graph, leaves first, towards
+    the prescribed-pressure particles (or one root particle of a closed domain, where
+    the remainders add up to round-off). Without this, a remainder of 1e-12 of the
+    throughput per step accumulates to 1e-9 in saturation over a run (measured).
+    """
+    remainder = net_outflow - np.asarray(flux.sum(axis=1)).ravel()
+    roots = np.flatnonzero(fixed_mask)
+    if roots.size == 0:
+        roots = np.array([int(np.argmax(np.diff(graph.indptr)))])
+    order, parent = _spanning_tree(graph.indptr, graph.indices, roots.astype(np.int64))
+    sent = _accumulate_up(order, parent, remainder, fixed_mask)
+    children = order[parent[order] >= 0]
+    n = flux.shape[0]
+    tree = sp.csr_matrix((sent[children], (children, parent[children])), shape=(n, n))
+    return (flux + tree - tree.T).tocsr()
+
+
+@numba.njit(cache=True)
+def _spanning_tree(indptr, indices, roots):
+    """Breadth-first order (N,) and parent (N,) (-1 at roots and unreached particles)."""
+    n = indptr.shape[0] - 1
+    parent = np.full(n, -1, dtype=np.int64)
+    seen = np.zeros(n, dtype=np.bool_)
+    order = np.empty(n, dtype=np.int64)
+    head = tail = 0
+    for r in roots:
+        seen[r] = True
+        order[tail] = r
+        tail += 1
+    while head < tail:
+        i = order[head]
+        head += 1
+        for slot in range(indptr[i], indptr[i + 1]):
+            j = indices[slot]
+            if not seen[j]:
+                seen[j] = True
+                parent[j] = i
+                order[tail] = j
+                tail += 1
+    return order[:tail], parent
+
+
+@numba.njit(cache=True)
+def _accumulate_up(order, parent, remainder, fixed_mask):
+    """Outflow (N,) each tree child sends to its parent so that every free particle balances."""
+    excess = remainder.copy()
+    sent = np.zeros(remainder.shape[0])
+    for k in range(order.shape[0] - 1, -1, -1):
+        i = order[k]
+        if parent[i] < 0 or fixed_mask[i]:
+            continue
+        sent[i] = excess[i]
+        excess[parent[i]] += excess[i]
+    return sent
 
 
 def _symmetric_part(matrix, bulk_volumes):

@@ -64,7 +64,7 @@ FALLBACK_LIMIT = 20_000_000
 """Most non-zeros for which ``auto`` falls back to the direct solver when AMG fails."""
 
 
-def solve_linear(matrix, rhs, method="auto", *, rtol=1e-10, x0=None, max_iterations=60):
+def solve_linear(matrix, rhs, method="auto", *, rtol=1e-10, x0=None, max_iterations=10):
     """Solve matrix (n, n) x = rhs (n,); returns (x (n,), LinearSolveInfo).
 
     ``auto`` takes the direct solver for small systems and for systems with a zero

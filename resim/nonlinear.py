@@ -26,6 +26,9 @@ from .linear_solvers import choose_solver, make_preconditioner, solve_linear
 
 METHODS = ("picard", "newton")
 
+DIVERGENCE_FACTOR = 1e8
+"""Picard stops as diverged when its scaled residual grows by this factor."""
+
 
 class NonlinearSolverError(RuntimeError):
     """A nonlinear iteration did not converge; ``info`` holds its history."""
@@ -64,8 +67,18 @@ def picard(problem, x, *, rtol=1e-10, max_iterations=100, linear_solver="auto"):
         x, linear = solve_linear(matrix, rhs, linear_solver, rtol=min(1e-12, rtol * 1e-2))
         info.linear_iterations += linear.iterations
         info.iterations += 1
-        matrix, rhs = problem.linear_system(x)
+        try:
+            matrix, rhs = problem.linear_system(x)
+        except (ValueError, ZeroDivisionError, FloatingPointError) as error:
+            raise NonlinearSolverError(f"picard diverged at iteration {info.iterations}: the "
+                                       f"mobility is not admissible at the iterate ({error})",
+                                       info) from error
         info.residual_history.append(scaled_residual(matrix, rhs, x))
+        if not np.isfinite(info.residual_history[-1]) or \
+                info.residual_history[-1] > DIVERGENCE_FACTOR * info.residual_history[0]:
+            raise NonlinearSolverError(
+                f"picard diverged: scaled residual {info.residual_history[-1]:.3g} after "
+                f"{info.iterations} iterations (started at {info.residual_history[0]:.3g})", info)
     info.converged = True
     return x, info
 

@@ -81,6 +81,7 @@ def solve_pressure_step(system, tensor, total_mobility, wells, bulk_volumes, sou
     """
     problem = WellPressureProblem(system, tensor, total_mobility, wells, bulk_volumes, source)
     solves = iterations = nonlinear = 0
+    shut_now = set()
     for _ in range(MAX_CONTROL_ITERATIONS):
         reduced, rhs = problem.linear_system(None)
         unknowns, info = _solve(solver, reduced, rhs)
@@ -97,7 +98,7 @@ def solve_pressure_step(system, tensor, total_mobility, wells, bulk_volumes, sou
         factor = permeability_factor(dependence, pressure)
         mobility = total_mobility * factor
         rates, bhp = well_rates(wells, pressure, mobility)
-        if not _switch_controls(wells, pressure, rates, bhp):
+        if not _switch_controls(wells, pressure, rates, bhp, shut_now):
             matrix = system.full_matrix(tensor * factor[:, None, None])
             return PressureStepResult(pressure, matrix, rates, bhp, solves, iterations, nonlinear)
     raise RuntimeError(f"well controls did not settle in {MAX_CONTROL_ITERATIONS} solves: "
@@ -143,11 +144,19 @@ def well_rates(wells, pressure, total_mobility):
     return rates, bhp
 
 
-def _switch_controls(wells, pressure, rates, bhp):
-    """Apply the control rules; True if any well changed."""
+def _switch_controls(wells, pressure, rates, bhp, shut_now):
+    """Apply the control rules; True if any well changed.
+
+    A well shut during this pressure update stays shut until the next update
+    (``shut_now`` holds their indices): reopening it at once would cycle.
+    """
     changed = False
     for k, well in enumerate(wells):
+        if k in shut_now:
+            continue
         new = _next_control(well, pressure[well.particle], rates[k], bhp[k])
+        if new == SHUT:
+            shut_now.add(k)
         if new != well.control:
             well.history.append((well.control, new))
             well.control = new

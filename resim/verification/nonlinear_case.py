@@ -27,7 +27,8 @@ METHODS = ("picard", "newton")
 
 @dataclass
 class NonlinearRow:
-    """One scheme, mobility and method: the iteration history summary (NaN if it failed)."""
+    """One scheme, mobility and method: the iteration summary (NaN / None where the solve
+    stopped before recording a history)."""
 
     mobility: str
     scheme: str
@@ -66,7 +67,7 @@ def nonlinear_conditions(cloud):
 def iteration_row(name, scheme, method, info, pressure, exact, message=""):
     """:class:`NonlinearRow` from a NonlinearInfo (or None) and a pressure (or None)."""
     if info is None:
-        return NonlinearRow(name, scheme, method, False, 0, float("nan"), 0, float("nan"), 0,
+        return NonlinearRow(name, scheme, method, False, 0, float("nan"), None, None, None,
                             float("nan"), message=message)
     steps = np.asarray(info.step_lengths, dtype=float)
     error = float(np.abs(pressure - exact).max()) if pressure is not None else float("nan")

@@ -2,6 +2,7 @@
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from .problems import distance_to_box_boundary
 from .work_precision import seconds_per_digit
@@ -63,25 +64,36 @@ def plot_quadratic_errors(checks, path):
 
 
 def plot_convergence(series, path):
-    """Table 1: error against h, one panel per (tensor, inclusion), colour = scheme,
-    line style = distribution."""
+    """Table 1: error against h, one panel per (tensor, inclusion); colour and marker =
+    scheme, line style = distribution."""
     panels = list(dict.fromkeys((s.case.tensor, s.case.inclusion) for s in series))
-    colours = _colours(dict.fromkeys(s.case.scheme for s in series))
+    schemes = list(dict.fromkeys(s.case.scheme for s in series))
+    colours = _colours(schemes)
+    markers = dict(zip(schemes, ["x", "o", "s", "^", "v", "d"]))
     styles = dict(zip(dict.fromkeys(s.case.distribution for s in series), ["-", "--", ":"]))
     figure = Figure(figsize=(10.0, 8.0))
     for k, (tensor, inclusion) in enumerate(panels):
         axes = figure.add_subplot(2, (len(panels) + 1) // 2, k + 1)
         for item in (s for s in series if (s.case.tensor, s.case.inclusion) == (tensor, inclusion)):
-            h = np.array([r.spacing for r in item.levels])
-            e = np.array([r.error for r in item.levels])
-            axes.loglog(h, e, marker="o", ms=3, color=colours[item.case.scheme],
-                        ls=styles[item.case.distribution],
-                        label=f"{item.case.scheme}, {item.case.distribution}")
+            axes.loglog([r.spacing for r in item.levels], [r.error for r in item.levels],
+                        marker=markers[item.case.scheme], color=colours[item.case.scheme],
+                        ms=8 if markers[item.case.scheme] == "x" else 4,
+                        ls=styles[item.case.distribution])
         axes.set_title(f"{tensor}, {'with' if inclusion else 'without'} inclusion", fontsize=9)
         axes.set_xlabel("h [m]")
         axes.set_ylabel("||p - p_h||")
-        axes.legend(fontsize=6, ncol=2)
+        if k == 0:
+            _legends(axes, colours, markers, styles)
     return _save(figure, path)
+
+
+def _legends(axes, colours, markers, styles):
+    """Two legends: schemes (colour, marker) and distributions (line style)."""
+    schemes = [Line2D([], [], color=colours[s], marker=markers[s], ls="", label=s) for s in colours]
+    lines = [Line2D([], [], color="k", ls=style, label=name) for name, style in styles.items()]
+    first = axes.legend(handles=schemes, fontsize=7, loc="lower right")
+    axes.add_artist(first)
+    axes.legend(handles=lines, fontsize=7, loc="upper left")
 
 
 def plot_work_precision(lines, path):

@@ -99,8 +99,12 @@ def manufactured_notes(smoothing_ratio):
         "C_p, alpha_p from np.polyfit of log e against log h (h = spacing).",
         "The paper's C_p belong to its own (different) boundary data and are not comparable; "
         "the paper has no inclusion rows.",
-        f"Solver: 'auto' except {SOLVER_OVERRIDES} (AMG-GMRES does not converge on the "
-        f"full-tensor matrix); direct solves are skipped above {MAX_DIRECT_PARTICLES} particles.",
+        "Linear solver 'auto' (resim picks LU or AMG-GMRES) except "
+        + ", ".join(f"{k}: '{v}'" for k, v in SOLVER_OVERRIDES.items())
+        + f" (AMG-GMRES does not converge on the full-tensor matrix); LU solves are skipped "
+        f"above {MAX_DIRECT_PARTICLES} particles.",
+        "For an isotropic tensor the deviatoric part of 'split' vanishes and it reduces to "
+        "'scalar': their rows coincide.",
     ]
 
 
@@ -110,7 +114,7 @@ def _paper(case):
     return PAPER_TABLE1[case.tensor, case.distribution]
 
 
-def convergence_scheme_tables(series, levels, smoothing_ratio):
+def convergence_scheme_tables(series, levels):
     """Table 1 per scheme: fit, paper values and the error per level."""
     tables = []
     for scheme in dict.fromkeys(s.case.scheme for s in series):
@@ -122,14 +126,22 @@ def convergence_scheme_tables(series, levels, smoothing_ratio):
             table.rows.append([item.case.tensor, item.case.distribution,
                                "yes" if item.case.inclusion else "no", *item.fit,
                                *_paper(item.case)] + [errors.get(k) for k in levels])
-        skipped = sorted({r.message for s in series if s.case.scheme == scheme
-                          for r in s.levels if r.message})
-        table.notes = [f"not run: {m}" for m in skipped]
+        table.notes = _not_run_notes([s for s in series if s.case.scheme == scheme])
         tables.append(table)
     return tables
 
 
-def convergence_summary_table(series, levels, smoothing_ratio):
+def _not_run_notes(series):
+    """One note per reason a level was not run or failed: 'level k: reason'."""
+    reasons = {}
+    for item in series:
+        for result in (r for r in item.levels if r.message):
+            reasons.setdefault(result.message, set()).add(result.level)
+    return [f"level {', '.join(map(str, sorted(levels)))}: {_refusal(message)}"
+            for message, levels in reasons.items()]
+
+
+def convergence_summary_table(series, smoothing_ratio):
     """All schemes side by side: alpha_p and the finest-level error per row of Table 1."""
     schemes = list(dict.fromkeys(s.case.scheme for s in series))
     rows = {}
@@ -278,5 +290,92 @@ def nonlinear_table(rows, smoothing_ratio):
         "p_1D: the exact solution F(p(x)) = x F(1), F = int m. It has a boundary layer at "
         "x = 0 (p reaches 0.3 within 0.02 m for m = 1e-2 + p^4), so max |p - p_1D| measures "
         "the resolution of the lattice, not the iteration.",
+    ]
+    return table
+
+
+# --- summary ----------------------------------------------------------------------------
+
+def _max_or_none(values):
+    values = [v for v in values if v is not None and np.isfinite(v)]
+    return max(values) if values else None
+
+
+def _range_text(values):
+    values = [v for v in values if np.isfinite(v)]
+    return f"{min(values):.2f} .. {max(values):.2f}" if values else "-"
+
+
+def _linear_summary(checks, scheme, field):
+    """Worst max |error| off the boundary over the clouds, relative to max |exact| (or to
+    the round-off scale where the exact operator vanishes)."""
+    relative = []
+    for check in (c for c in checks if c.scheme == scheme and c.field == field and not c.message):
+        reference = float(np.abs(check.exact).max())
+        relative.append(linear_errors(check)["off boundary"]
+                        / (reference if reference > 0 else check.scale))
+    return _max_or_none(relative)
+
+
+def _quadratic_summary(checks, scheme):
+    chosen = [c for c in checks if c.scheme == scheme and c.message == ""]
+    return _max_or_none([zone_errors(c)["beyond 4h"] / np.abs(c.exact).max() for c in chosen])
+
+
+def _alpha_text(series, scheme, inclusion):
+    return _range_text([s.fit[1] for s in series
+                        if s.case.scheme == scheme and s.case.inclusion == inclusion])
+
+
+def _maximum_principle(rows, scheme):
+    chosen = [r for r in rows if r.scheme == scheme and not r.message]
+    if not chosen:
+        return None
+    low, high = min(r.minimum for r in chosen), max(r.maximum for r in chosen)
+    return "yes" if all(r.bounded for r in chosen) else f"no ({low:.3g} .. {high:.3g})"
+
+
+def _contrast_summary(rows, scheme):
+    finest = max((r.level for r in rows), default=None)
+    return _max_or_none([r.relative_error for r in rows
+                         if r.scheme == scheme and r.level == finest])
+
+
+def _newton_summary(rows, scheme):
+    chosen = [r for r in rows if r.scheme == scheme and r.method == "newton"]
+    return f"{sum(r.converged for r in chosen)}/{len(chosen)}" if chosen else None
+
+
+def scheme_summary_table(results, schemes):
+    """One row per scheme with the headline number of every experiment.
+
+    ``results``: {"fig1": checks, "fig2": checks, "table1": series, "hard": {letter: rows}}.
+    """
+    table = Table("summary", "Summary per scheme",
+                  ["scheme", "Fig.1a rel. error", "Fig.1b rel. error",
+                   "Fig.2 rel. error beyond 4h", "alpha_p no inclusion", "alpha_p inclusion",
+                   "max principle (a)", "contrast 1e+-4 rel. error (b)", "alpha_p distorted (c)",
+                   "Newton converged (e)"])
+    hard = results["hard"]
+    for scheme in schemes:
+        table.rows.append([
+            scheme,
+            _linear_summary(results["fig1"], scheme, "(a) constant"),
+            _linear_summary(results["fig1"], scheme, "(b) linear heterogeneous"),
+            _quadratic_summary(results["fig2"], scheme),
+            _alpha_text(results["table1"], scheme, False),
+            _alpha_text(results["table1"], scheme, True),
+            _maximum_principle(hard["a"], scheme),
+            _contrast_summary(hard["b"], scheme),
+            _range_text([r.fit[1] for r in hard["c"] if r.scheme == scheme]),
+            _newton_summary(hard["e"], scheme),
+        ])
+    table.notes = [
+        "Fig. 1/2 columns: worst relative operator error over the uniform and jittered clouds, "
+        "boundary rows left out (round-off ~1e-13; '-' = the scheme takes isotropic mobility "
+        "only); Fig. 2 counts only the particles beyond 4h from the boundary.",
+        "alpha_p: range of the fitted rates over the Table 1 rows (paper: 1.73 .. 1.99 "
+        "without inclusion); contrast: worst relative error at the finest level of case b.",
+        "max principle: every interior pressure of case a inside [0, 1] (otherwise the range).",
     ]
     return table

@@ -29,8 +29,8 @@ def solver_for(scheme, default="auto"):
 def skip_reason(scheme, n_particles, default="auto"):
     """Why a solve of ``n_particles`` with ``scheme`` is skipped, or "" if it is run."""
     if solver_for(scheme, default) == "direct" and n_particles > MAX_DIRECT_PARTICLES:
-        return (f"skipped: {n_particles} particles > {MAX_DIRECT_PARTICLES} for a direct solve "
-                f"(scheme {scheme!r} needs LU)")
+        return (f"skipped: scheme {scheme!r} is solved by LU, limited to "
+                f"{MAX_DIRECT_PARTICLES} particles")
     return ""
 
 

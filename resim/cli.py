@@ -1,0 +1,154 @@
+"""Command line of resim: ``resim <command> [options]``.
+
+==========  ===============================================================
+command     what it does
+==========  ===============================================================
+``run``     run a two-phase scene (cases/*.toml), NetCDF time series out
+``plot``    PNG maps and production curves of a run's NetCDF output
+``verify``  reproduce the paper's numerical experiments and the hard cases;
+            tables (.md, .csv), figures (.png) and README.md in ``--output``
+==========  ===============================================================
+
+Each command is a pair of functions: ``add_<command>(subparsers)`` declares its
+options, ``<command>(args) -> exit code`` runs it; :data:`COMMANDS` registers them,
+so adding a command is one more pair and one more entry.
+"""
+
+import argparse
+import sys
+import time
+
+DEFAULT_VERIFY_OUTPUT = "outputs/verify"
+
+
+def add_verify(subparsers):
+    """Declare ``resim verify [--quick] [-o/--output DIR] [--verbose]``."""
+    parser = subparsers.add_parser(
+        "verify", help="reproduce the paper's numerical experiments (Section 5) and hard cases",
+        description="Reproduce Lukyanov & Vuik (2017) Figs. 1-2 and Table 1, a work-precision "
+                    "study and hard cases for every pressure scheme; write tables, figures and "
+                    "a README.md report.")
+    parser.add_argument("--quick", action="store_true",
+                        help="three refinement levels and one smoothing ratio (under a minute)")
+    parser.add_argument("-o", "--output", default=DEFAULT_VERIFY_OUTPUT, metavar="DIR",
+                        help=f"output directory (default {DEFAULT_VERIFY_OUTPUT})")
+    parser.add_argument("--verbose", action="store_true",
+                        help="report progress per cloud on stderr")
+    return parser
+
+
+def verify(args):
+    """Run ``resim verify``; returns the exit code."""
+    from .verification.runner import run_verify
+
+    progress = (lambda text: print(f"[verify] {text}", file=sys.stderr, flush=True)) \
+        if args.verbose else None
+    start = time.perf_counter()
+    sections, _ = run_verify(args.output, quick=args.quick, progress=progress)
+    n_tables = sum(len(s.tables) for s in sections)
+    n_figures = sum(len(s.figures) for s in sections)
+    print(f"resim verify{' --quick' if args.quick else ''}: {n_tables} tables and {n_figures} "
+          f"figures written to {args.output}/ (report {args.output}/README.md) in "
+          f"{time.perf_counter() - start:.1f} s")
+    return 0
+
+
+DEFAULT_OUTPUT_DIR = "outputs"
+
+
+def add_run(subparsers):
+    """Declare ``resim run CASE.toml [-o out.nc] [--restart] [--quiet]``."""
+    parser = subparsers.add_parser(
+        "run", help="run a two-phase scene and write its NetCDF time series",
+        description="Run a scene (cases/*.toml) with the IMPES stepper; append every report "
+                    "to a NetCDF file; print a summary.")
+    parser.add_argument("case", help="scene file (TOML)")
+    parser.add_argument("-o", "--output", default=None, metavar="FILE",
+                        help=f"NetCDF output (default {DEFAULT_OUTPUT_DIR}/<case>.nc)")
+    parser.add_argument("--restart", action="store_true",
+                        help="continue from the last record of the output file")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def run(args):
+    """Run ``resim run``; returns the exit code (1 when the case or the run fails)."""
+    from pathlib import Path
+
+    from .impes import SimulationError
+    from .scene import load_case
+    from .simulation import run as run_case
+
+    try:
+        case = load_case(args.case)
+    except (ValueError, FileNotFoundError) as error:
+        print(f"resim run: {error}", file=sys.stderr)
+        return 1
+    output = Path(args.output) if args.output else Path(DEFAULT_OUTPUT_DIR) / f"{case.name}.nc"
+    output.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        _, summary = run_case(case, output, restart=args.restart, progress=not args.quiet,
+                              return_summary=True)
+    except SimulationError as error:
+        print(f"resim run: {error}; the reports written so far are in {output}", file=sys.stderr)
+        return 1
+    if args.quiet:
+        print(summary.text())
+    print(f"resim run: {case.name}: results in {output}")
+    return 0
+
+
+def add_plot(subparsers):
+    """Declare ``resim plot out.nc [-o DIR] [--times DAYS ...]``."""
+    parser = subparsers.add_parser(
+        "plot", help="PNG maps and production curves of a run's NetCDF output",
+        description="Saturation and pressure maps at chosen times and production curves "
+                    "(rates, water cut vs time and PVI, BHP, recovery) as PNG files.")
+    parser.add_argument("results", help="NetCDF file written by resim run")
+    parser.add_argument("-o", "--output", default=None, metavar="DIR",
+                        help="directory for the PNGs (default: next to the file, <name>_plots)")
+    parser.add_argument("--times", type=float, nargs="+", default=None, metavar="DAYS",
+                        help="report times for the maps, in days (default: first, middle, last)")
+    return parser
+
+
+def plot(args):
+    """Run ``resim plot``; returns the exit code."""
+    from pathlib import Path
+
+    from .plotting import plot_results
+
+    results = Path(args.results)
+    if not results.exists():
+        print(f"resim plot: no file {results}", file=sys.stderr)
+        return 1
+    directory = Path(args.output) if args.output else results.with_name(f"{results.stem}_plots")
+    times = None if args.times is None else [86400.0 * t for t in args.times]
+    paths = plot_results(results, directory, times=times)
+    print(f"resim plot: {len(paths)} PNG files in {directory}")
+    return 0
+
+
+COMMANDS = {"run": (add_run, run), "plot": (add_plot, plot), "verify": (add_verify, verify)}
+"""Command name -> (declare options, run)."""
+
+
+def build_parser():
+    """The argparse parser with one subparser per registered command."""
+    parser = argparse.ArgumentParser(prog="resim", description="Reservoir simulation on "
+                                     "particle clouds with the meshless MPFA.")
+    subparsers = parser.add_subparsers(dest="command", metavar="command")
+    subparsers.required = True
+    for name, (declare, _) in COMMANDS.items():
+        declare(subparsers).set_defaults(handler=COMMANDS[name][1])
+    return parser
+
+
+def main(argv=None):
+    """Entry point of the ``resim`` script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    return args.handler(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
