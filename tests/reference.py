@@ -162,15 +162,23 @@ def _quadratic_basis(xi):
     return np.column_stack(columns)
 
 
-def pair_tensor(m_i, m_j, interface_i=False, interface_j=False):
-    """2 (M_I^-1 + M_J^-1)^-1; across an interface particle the other particle's M (both: mean)."""
+def pair_tensor(m_i, m_j, interface_i=False, interface_j=False, smooth=2.0, jump=4.0):
+    """Pair tensor: arithmetic mean for contrast c <= smooth, harmonic 2 (M_I^-1 + M_J^-1)^-1
+    for c >= jump, blended linearly in ln c between, with
+    c = max(tr(M_I^-1 M_J), tr(M_J^-1 M_I)) / d; across an interface particle the other
+    particle's M (both: their mean)."""
     if interface_i and not interface_j:
         return m_j
     if interface_j and not interface_i:
         return m_i
     if interface_i and interface_j:
         return 0.5 * (m_i + m_j)
-    return 2.0 * np.linalg.inv(np.linalg.inv(m_i) + np.linalg.inv(m_j))
+    d = m_i.shape[0]
+    contrast = max(np.trace(np.linalg.solve(m_i, m_j)), np.trace(np.linalg.solve(m_j, m_i))) / d
+    arithmetic = 0.5 * (m_i + m_j)
+    harmonic = 2.0 * np.linalg.inv(np.linalg.inv(m_i) + np.linalg.inv(m_j))
+    weight = np.clip(np.log(contrast / smooth) / np.log(jump / smooth), 0.0, 1.0)
+    return weight * harmonic + (1.0 - weight) * arithmetic
 
 
 def consistent_matrix(points, volumes, h, tensor, first_moment=None, interface=None):

@@ -85,8 +85,8 @@ def study(request):
 
 
 # measured (shipped numerics), dx = 5, 2.5, 1.25 m:
-#   favourable: L1 1.78e-2, 9.9e-3, 4.2e-3; front error +1.35e-2, +7.3e-3, +4.7e-3 of L
-#   adverse:    L1 1.89e-2, 7.8e-3, 4.8e-3; front error +4.34e-2, +1.93e-2, +1.05e-2 of L
+#   favourable: L1 1.86e-2, 1.03e-2, 4.26e-3; front error +1.45e-2, +8.2e-3, +4.7e-3 of L
+#   adverse:    L1 1.89e-2, 7.85e-3, 4.80e-3; front error +4.46e-2, +1.93e-2, +1.05e-2 of L
 FINEST_L1 = {"favourable": 6e-3, "adverse": 7e-3}
 FINEST_FRONT = {"favourable": 7e-3, "adverse": 1.5e-2}
 
@@ -96,7 +96,7 @@ def test_l1_error_falls_with_refinement(study):
     errors = [row[1] for row in rows]
     assert all(fine < coarse for coarse, fine in zip(errors, errors[1:])), errors
     rate = np.polyfit(np.log(SPACINGS), np.log(errors), 1)[0]
-    assert rate > 0.5, rate          # measured 1.04 (favourable), 0.99 (adverse)
+    assert rate > 0.5, rate          # measured 1.06 (favourable), 0.99 (adverse)
     assert errors[-1] < FINEST_L1[name]
 
 
@@ -105,7 +105,7 @@ def test_front_position_error_falls_with_refinement(study):
     errors = [abs(row[2]) for row in rows]
     assert all(fine < coarse for coarse, fine in zip(errors, errors[1:])), errors
     rate = np.polyfit(np.log(SPACINGS), np.log(errors), 1)[0]
-    assert rate > 0.5, rate          # measured 0.77 (favourable), 1.03 (adverse)
+    assert rate > 0.5, rate          # measured 0.81 (favourable), 1.04 (adverse)
     assert errors[-1] < FINEST_FRONT[name]
 
 

@@ -139,3 +139,28 @@ def test_closed_domain_meshless_operator_is_not_conservative():
     raw = raw_pair_fluxes(matrix, pressure, bulk)
     assert np.allclose(np.asarray(raw.sum(axis=1)).ravel(), discrete,
                        atol=1e-9 * INJECTION)
+
+
+def test_iterative_recovery_balances_to_round_off_of_each_throughput():
+    """gmres-amg (tolerance RECOVERY_TOLERANCE) on 3721 particles: the balance must still hold to
+    round-off of every particle's own throughput, or the transport drifts (test_impes)."""
+    cloud = resim.perturbed_lattice([0.0, 0.0], [600.0, 600.0], 10.0, 0.25, seed=8)
+    n = cloud.n_particles
+    dirichlet, flux, _ = face_conditions([], cloud, THICKNESS)
+    system = resim.PressureSystem(cloud, "consistent", dirichlet, flux)
+    matrix = system.full_matrix(np.broadcast_to(PERMEABILITY / VISCOSITY, (n, 2, 2)).copy())
+    bulk = cloud.volumes * THICKNESS
+    x, y = cloud.points.T
+    pressure = 1e7 + 1e5 * np.log(np.hypot(x - 600.0, y - 600.0) + 10.0)  # smooth, radial-ish
+    net = np.zeros(n)
+    net[int(np.argmin(np.hypot(x, y)))] = INJECTION
+    net[int(np.argmin(np.hypot(x - 600.0, y - 600.0)))] = -INJECTION
+    fluxes = recover_fluxes(matrix, pressure, bulk, net, np.zeros(n, bool), "gmres-amg")
+    positive = fluxes.flux.maximum(0.0)
+    throughput = np.asarray(positive.sum(axis=1)).ravel() + np.maximum(-net, 0.0)
+    error = np.abs(fluxes.net_outflow() - net) / throughput
+    print(f"largest balance error / own throughput: {error.max():.2e}")
+    # measured 8.0e-16 (commit 73bf27c: remainder routed along a spanning tree); the recovery
+    # of commit 9f6442e left 2.1e-11 of the throughput (the gmres remainder)
+    assert error.max() <= 1e-13
+    assert abs(fluxes.flux + fluxes.flux.T).max() <= 1e-15 * abs(fluxes.flux).max()

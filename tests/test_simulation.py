@@ -176,18 +176,18 @@ def test_hard_case_runs_to_the_end_in_bounds(hard_run):
     saturation = dataset["water_saturation"].values
     print(f"{name}: {summary.text()}; S in [{saturation.min():.12f}, {saturation.max():.12f}], "
           f"max |balance| {worst:.2e} of PV")
-    # measured max |balance| <= 6.1e-16 of the pore volume in all six
+    # measured max |balance| <= 6.9e-16 of the pore volume in all six
     assert summary.steps > 0 and dataset.sizes["time"] == 7
 
 
 def test_hard_case_needs_no_retries(hard_run):
-    """Every transport step and pressure update succeeds at the first attempt.
+    """Every transport step and pressure update succeeds at the first attempt (measured: 0).
 
-    BUG (measured): anisotropy-100-rotated has 7 retried intervals: from t = 9.99e7 s the well
-    controls of P2 and P4 (BHP 150 bar) alternate SHUT <-> BHP until MAX_CONTROL_ITERATIONS
-    (RuntimeError "well controls did not settle in 20 solves: I1=1, P1=1, P2=2, P3=1, P4=2"):
-    shut, their particles are at 256.4 bar (> BHP: reopen); open, at 144.6 bar (< BHP: the
-    producer would inject 2.7 m3/day: shut). The other five cases: 0 retries.
+    Regression for a bug measured at commit 9f6442e: anisotropy-100-rotated had 7 retried
+    intervals: from t = 9.99e7 s the controls of P2 and P4 (BHP 150 bar) alternated
+    SHUT <-> BHP until MAX_CONTROL_ITERATIONS (RuntimeError "well controls did not settle in
+    20 solves: I1=1, P1=1, P2=2, P3=1, P4=2"): shut, their particles were at 256.4 bar
+    (> BHP: reopen); open, at 144.6 bar (< BHP: the producer would inject 2.7 m3/day: shut).
     """
     name, case, dataset, summary = hard_run
     assert summary.failures == 0, f"{name}: {summary.text()}"

@@ -44,13 +44,38 @@ def normalised_inverses(tensor):
     return scales, inverses
 
 
+SMOOTH_CONTRAST = 2.0
+"""Pair contrast up to which the pair tensor is the arithmetic mean (smooth fields)."""
+
+JUMP_CONTRAST = 4.0
+"""Pair contrast from which the pair tensor is the harmonic mean (jumps)."""
+
+
+@numba.njit(cache=True)
+def pair_contrast(tensor, scales, inverses, i, j):
+    """max(tr(M_I^-1 M_J), tr(M_J^-1 M_I)) / d >= 1, equal to 1 only for M_I = M_J."""
+    d = tensor.shape[1]
+    forward = 0.0
+    backward = 0.0
+    for a in range(d):
+        for b in range(d):
+            forward += inverses[i, a, b] * tensor[j, b, a]
+            backward += inverses[j, a, b] * tensor[i, b, a]
+    return max(forward / scales[i], backward / scales[j]) / d
+
+
 @numba.njit(cache=True)
 def tensor_pair_mean(tensor, scales, inverses, interface, i, j, out):
-    """Matrix harmonic mean 2 (M_I^-1 + M_J^-1)^-1 of particles i, j into ``out`` (d, d).
+    """Pair tensor of particles i, j into ``out`` (d, d): arithmetic for smooth fields,
+    harmonic 2 (M_I^-1 + M_J^-1)^-1 across jumps.
 
-    scales, inverses from :func:`normalised_inverses`: with s = max(s_I, s_J) the mean
-    is 2 s (N_I s/s_I + N_J s/s_J)^-1, N = (M/s)^-1, free of overflow. Equals M for
-    M_I = M_J. Whole arrays and indices are passed (no views) to keep the pair loop cheap.
+    The arithmetic mean makes the transmissibilities exact for linear pressure in a
+    linearly varying M; the harmonic mean is what keeps the flux continuous across a
+    jump. The pair contrast c (:func:`pair_contrast`) chooses: arithmetic for
+    c <= SMOOTH_CONTRAST, harmonic for c >= JUMP_CONTRAST, blended linearly in ln c
+    between. scales, inverses from :func:`normalised_inverses`: the harmonic mean is
+    2 s (N_I s/s_I + N_J s/s_J)^-1 with s = max(s_I, s_J), free of overflow. Whole
+    arrays and indices are passed (no views) to keep the pair loop cheap.
     """
     d = tensor.shape[1]
     if interface[i] or interface[j]:
@@ -59,6 +84,23 @@ def tensor_pair_mean(tensor, scales, inverses, interface, i, j, out):
             for b in range(d):
                 out[a, b] = wi * tensor[i, a, b] + (1.0 - wi) * tensor[j, a, b]
         return
+    contrast = pair_contrast(tensor, scales, inverses, i, j)
+    if contrast <= SMOOTH_CONTRAST:
+        for a in range(d):
+            for b in range(d):
+                out[a, b] = 0.5 * (tensor[i, a, b] + tensor[j, a, b])
+        return
+    _harmonic_mean(scales, inverses, i, j, out)
+    if contrast < JUMP_CONTRAST:
+        weight = np.log(contrast / SMOOTH_CONTRAST) / np.log(JUMP_CONTRAST / SMOOTH_CONTRAST)
+        for a in range(d):
+            for b in range(d):
+                out[a, b] = weight * out[a, b] + (1.0 - weight) * 0.5 * (tensor[i, a, b] + tensor[j, a, b])
+
+
+@numba.njit(cache=True)
+def _harmonic_mean(scales, inverses, i, j, out):
+    d = inverses.shape[1]
     scale = max(scales[i], scales[j])
     ri = scale / scales[i]
     rj = scale / scales[j]
