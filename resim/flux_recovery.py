@@ -25,8 +25,9 @@ import scipy.sparse as sp
 
 from .linear_solvers import solve_linear
 
-RECOVERY_TOLERANCE = 1e-12
-"""Relative tolerance of the correction solve (balance holds to this)."""
+RECOVERY_TOLERANCE = 1e-9
+"""Relative tolerance of the correction solve; the spanning-tree routing then makes the
+balance exact to round-off, so this only bounds the (tiny) flux routed along the tree."""
 
 
 @dataclass(frozen=True, eq=False)

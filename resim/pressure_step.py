@@ -48,12 +48,22 @@ class WellPressureProblem:
         self.system, self.tensor, self.total_mobility = system, tensor, total_mobility
         self.wells, self.bulk_volumes, self.source = wells, bulk_volumes, source
         self.dependence = None
+        self._base_matrix = None
+
+    def base_matrix(self):
+        """S at k = k0, assembled once per pressure update."""
+        if self._base_matrix is None:
+            self._base_matrix = self.system.full_matrix(self.tensor)
+        return self._base_matrix
 
     def linear_system(self, unknowns):
         n = self.source.size
-        factor = np.ones(n) if unknowns is None or self.dependence is None else \
-            permeability_factor(self.dependence, self.system.expand(unknowns))
-        matrix = self.system.full_matrix(self.tensor * factor[:, None, None])
+        if unknowns is None or self.dependence is None:
+            factor = np.ones(n)
+            matrix = self.base_matrix()
+        else:
+            factor = permeability_factor(self.dependence, self.system.expand(unknowns))
+            matrix = self.system.full_matrix(self.tensor * factor[:, None, None])
         well_source, diagonal = _well_terms(self.wells, self.total_mobility * factor,
                                             self.bulk_volumes, n)
         return self.system.reduced_from(self.system.with_diagonal(matrix, diagonal),
@@ -99,7 +109,8 @@ def solve_pressure_step(system, tensor, total_mobility, wells, bulk_volumes, sou
         mobility = total_mobility * factor
         rates, bhp = well_rates(wells, pressure, mobility)
         if not _switch_controls(wells, pressure, rates, bhp, shut_now):
-            matrix = system.full_matrix(tensor * factor[:, None, None])
+            matrix = problem.base_matrix() if dependence is None else \
+                system.full_matrix(tensor * factor[:, None, None])
             return PressureStepResult(pressure, matrix, rates, bhp, solves, iterations, nonlinear)
     raise RuntimeError(f"well controls did not settle in {MAX_CONTROL_ITERATIONS} solves: "
                        + ", ".join(f"{w.name}={w.control}" for w in wells))
