@@ -137,8 +137,9 @@ class ReusedPreconditioner:
         if rebuilt:
             self._build(matrix, method)
         setup = time.perf_counter() - start
+        budget = None if rebuilt else 2 * self._built_iterations + 5
         x, iterations = _krylov(matrix, rhs, self._preconditioner, method.split("-")[0],
-                                self.rtol, x0, 20)
+                                self.rtol, x0, 20, budget)
         residual = _relative_residual(matrix, x, rhs)
         if not rebuilt and (residual > 10 * self.rtol or
                             iterations > 2 * self._built_iterations + 5):
@@ -173,7 +174,18 @@ def make_preconditioner(matrix, kind):
     raise ValueError(f"unknown preconditioner {kind!r}; valid: 'amg', 'ilu'")
 
 
-def _krylov(matrix, rhs, preconditioner, kind, rtol, x0, max_iterations):
+def _krylov(matrix, rhs, preconditioner, kind, rtol, x0, max_iterations, budget=None):
+    """(x, iterations); ``budget`` caps the total iterations (a reused preconditioner's trial)."""
+    if budget is not None:
+        restart = max(int(budget), 1)
+        if kind == "gmres":
+            count = [0]
+            x, _ = spla.gmres(matrix, rhs, x0=x0, rtol=rtol, atol=0.0, restart=restart,
+                              maxiter=1, M=preconditioner,
+                              callback=lambda _: count.__setitem__(0, count[0] + 1),
+                              callback_type="pr_norm")
+            return x, count[0]
+        max_iterations = restart
     count = [0]
 
     def callback(_):
