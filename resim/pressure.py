@@ -80,8 +80,8 @@ def _solve_linear(system, tensor, source, solver, rtol, info):
     start = time.perf_counter()
     matrix, rhs = system.reduced(tensor, source)
     info.assembly_seconds = time.perf_counter() - start
-    if solver == "auto" and system.scheme.stencil == "two-ring":
-        solver = "direct"  # AMG does not converge on the two-ring schemes (tensor, split)
+    if solver == "auto" and not system.scheme.amg_friendly:
+        solver = "direct"  # AMG-preconditioned GMRES does not converge on it (tensor)
     unknowns, info.linear = solve_linear(matrix, rhs, solver, rtol=rtol)
     info.solve_seconds = info.linear.setup_seconds + info.linear.solve_seconds
     if not system.has_datum:

@@ -21,6 +21,8 @@ class Scheme:
     name = "abstract"
     stencil = "one-ring"
     isotropic_only = False
+    amg_friendly = True
+    """False where AMG-preconditioned GMRES does not converge: ``auto`` then solves by LU."""
 
     @classmethod
     def required_neighbours(cls, dimension):

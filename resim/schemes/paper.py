@@ -87,6 +87,7 @@ class TensorScheme(PaperScheme):
 
     name = "tensor"
     stencil = "two-ring"
+    amg_friendly = False
 
     def __init__(self, cloud):
         super().__init__(cloud, two_ring_pattern(cloud))
