@@ -7,9 +7,28 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
+import hashlib
 import os
+from pathlib import Path
 
 from threadpoolctl import threadpool_limits
+
+
+def _numba_cache_directory():
+    """A numba cache directory keyed by a hash of resim's sources.
+
+    numba's own cache notices an edited file but not an edited kernel that a cached
+    kernel of another module calls; keying the whole cache by the package sources
+    makes every change of resim recompile (NUMBA_CACHE_DIR set by the user wins).
+    """
+    digest = hashlib.sha1()
+    for path in sorted(Path(__file__).parent.rglob("*.py")):
+        digest.update(path.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return str(base / "resim" / "numba" / digest.hexdigest()[:16])
+
+
+os.environ.setdefault("NUMBA_CACHE_DIR", _numba_cache_directory())
 
 # resim's dense vectors are short (Krylov bases, AMG levels): BLAS threads only add
 # contention, and on a busy 2-core machine they made one GMRES-AMG solve 20x slower
