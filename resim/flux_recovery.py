@@ -32,7 +32,8 @@ balance exact to round-off, so this only bounds the (tiny) flux routed along the
 
 @dataclass(frozen=True, eq=False)
 class PairFluxes:
-    """Antisymmetric fluxes (N, N) CSR [m^3/s] and what the recovery did."""
+    """Antisymmetric fluxes (N, N) CSR [m^3/s]; the largest correction and largest
+    antisymmetric-part flux [m^3/s] say how much the recovery changed."""
 
     flux: sp.csr_matrix
     correction_norm: float

@@ -74,7 +74,6 @@ class Interval:
     start_saturation: np.ndarray
     start_time: float
     balance_correction: float    # relative rate imbalance absorbed by the BHP wells
-    correction_norm: float
     implicit: np.ndarray         # particles updated implicitly (local implicit step)
 
 
@@ -122,7 +121,7 @@ def pressure_update(setup, state):
     state.nonlinear_iterations += result.nonlinear_iterations
     return Interval(result.pressure, rates, result.well_bhp, operator,
                     float(water_source.sum()), step, particle, state.saturation.copy(),
-                    state.time, correction, fluxes.correction_norm, implicit)
+                    state.time, correction, implicit)
 
 
 def _balanced_rates(setup, rates):

@@ -276,7 +276,7 @@ def read_case(data, model, path=None, text=""):
     relperm = read_relperm(read_table(data, "relperm", ""))
     wells = read_wells(read_tables(data, "wells", ""), model)
     boundary = read_boundary(read_tables(data, "boundary", ""), model)
-    _check_drive(wells, boundary)
+    check_drive(wells, boundary)
     particles = read_particles(read_table(data, "particles", ""))
     check_particles(model, particles)
     return Case(
@@ -456,7 +456,8 @@ def read_boundary(tables, model, where="boundary"):
     return conditions
 
 
-def _check_drive(wells, boundary):
+def check_drive(wells, boundary):
+    """Raise ValueError unless something drives the flow and, with no pressure fixed, rates balance."""
     if not wells and not boundary:
         raise ValueError("wells: the scene has no [[wells]] and no [[boundary]] entries, so "
                          "nothing drives the flow")

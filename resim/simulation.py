@@ -76,7 +76,7 @@ def run(case_or_path, output=None, *, restart=False, progress=False, return_summ
 
 def _run_to_file(case, path, restart, progress):
     started = clock.perf_counter()
-    setup = impes_setup = build_setup(case)
+    setup = build_setup(case)
     timers = impes.Timers()
     if restart:
         state, writer = _resume(setup, path)
@@ -85,7 +85,7 @@ def _run_to_file(case, path, restart, progress):
         writer = TimeSeriesWriter(path, setup.cloud.points, [w.name for w in setup.wells],
                                   _global_attributes(case, setup), _static_arrays(setup),
                                   overwrite=True)
-    recorder = _Recorder(impes_setup, writer, timers)
+    recorder = _Recorder(setup, writer, timers)
     bar = _progress_bar(setup, state) if progress else None
     try:
         state = impes.run_intervals(setup, state, recorder, timers,

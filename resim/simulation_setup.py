@@ -15,7 +15,9 @@ from .flux_recovery import RECOVERY_TOLERANCE
 from .linear_solvers import ReusedPreconditioner
 from .pressure_system import PressureSystem
 from .transport import fractional_flow_table
-from .wells import INJECTOR, place_wells
+from .scene import check_drive
+from .units import check_range
+from .wells import place_wells
 
 PRESSURE_TOLERANCE = 1e-9
 """Relative residual of the IMPES pressure solves (the fluxes are balanced exactly anyway)."""
@@ -79,8 +81,9 @@ def build_setup(case):
     wells = place_wells(case.wells, cloud, rock.permeability, thickness, system.scheme.name)
     mu_w, mu_o = case.fluid.water.viscosity, case.fluid.oil.viscosity
     initial = np.full(cloud.n_particles, float(case.initial.water_saturation))
-    _check_initial(initial, relperm)
-    _check_closed_balance(wells, inflow, dirichlet)
+    check_range(float(case.initial.water_saturation), "initial.water_saturation", relperm.swc,
+                1.0 - relperm.sor)
+    check_drive(case.wells, case.boundary)
     return SimulationSetup(
         case, cloud, rock.permeability, bulk, rock.porosity * bulk, relperm, mu_w, mu_o, wells,
         system, inflow, float(case.initial.water_saturation),
@@ -127,26 +130,3 @@ def face_conditions(faces, cloud, thickness):
     normals = np.where(flux_mask[:, None], cloud.boundary_normals, 0.0)
     flux = FluxBoundary(flux_mask, normals, np.where(flux_mask, outward_flux, 0.0), area_per_volume)
     return Dirichlet(fixed, values), flux, inflow
-
-
-def _check_initial(saturation, relperm):
-    low, high = relperm.swc, 1.0 - relperm.sor
-    if np.any(saturation < low - 1e-12) or np.any(saturation > high + 1e-12):
-        raise ValueError(f"initial.water_saturation must lie in [swc, 1 - sor] = [{low:g}, {high:g}], "
-                         f"got {saturation.min():g}")
-
-
-def _check_closed_balance(wells, inflow, dirichlet):
-    if dirichlet.mask.any() or any(w.rate is None or w.bhp_limit is not None for w in wells):
-        return
-    net = sum(w.sign * w.rate for w in wells) + inflow.sum()
-    scale = sum(w.rate for w in wells) + inflow.sum()
-    if abs(net) > 1e-9 * max(scale, 1e-300):
-        raise ValueError(
-            "a closed reservoir with incompressible fluids needs balanced rates: every well is "
-            f"rate-controlled and the net injection is {net:.6g} m3/s. Give a producer a bhp, "
-            "or a bhp_limit, or balance the rates.")
-
-
-def is_injector(well):
-    return well.kind == INJECTOR

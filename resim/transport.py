@@ -186,8 +186,3 @@ def implicit_sweeps(implicit, indptr, indices, data, saturation, fraction, outfl
             fraction[i] = _table_value(value, table_s, table_f)
         if sweep > 0 and largest <= 1e-15:
             break
-
-
-def produced_water(operator, fractional_flow):
-    """(N,) water leaving to outside [m^3/s] at the current fractional flows."""
-    return operator.external_outflow * fractional_flow
