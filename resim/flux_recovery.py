@@ -52,11 +52,25 @@ def recover_fluxes(matrix, pressure, bulk_volumes, net_outflow, fixed_mask, solv
     pressure is prescribed (those particles absorb the remainder); solver: a name or a
     :class:`resim.linear_solvers.ReusedPreconditioner` (tolerance RECOVERY_TOLERANCE).
     """
-    symmetric = _symmetric_part(matrix, bulk_volumes)
-    difference = _pair_difference(symmetric, pressure)
-    initial = symmetric.multiply(difference).tocsr()
+    return recover_phase_fluxes([(matrix, None)], pressure, bulk_volumes, net_outflow,
+                                fixed_mask, solver)
+
+
+def recover_phase_fluxes(pieces, pressure, bulk_volumes, net_outflow, fixed_mask, solver="auto"):
+    """As :func:`recover_fluxes` for a sum of operators: pieces [(S_a (N, N), shift_a (N,) or
+    None)], the initial flux the sum of the antisymmetric parts of V S_a on the potentials
+    p - shift_a (the phase form of :mod:`resim.pressure_terms`). All S_a share one pattern.
+    """
+    initial = weights = None
+    for matrix, shift in pieces:
+        symmetric = _symmetric_part(matrix, bulk_volumes)
+        potential = pressure if shift is None else pressure - shift
+        part = symmetric.multiply(_pair_difference(symmetric, potential)).tocsr()
+        initial = part if initial is None else initial + part
+        weights = symmetric if weights is None else weights + symmetric
+    initial = initial.tocsr()
     residual = net_outflow - np.asarray(initial.sum(axis=1)).ravel()
-    weights = abs(symmetric)
+    weights = abs(weights).tocsr()
     potential = _potential(weights, residual, fixed_mask, solver)
     correction = weights.multiply(_pair_difference(weights, -potential)).tocsr()
     flux = (initial + correction).tocsr()

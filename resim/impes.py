@@ -22,11 +22,16 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .flux_recovery import recover_fluxes
+from .flux_recovery import recover_phase_fluxes
 from .linear_solvers import LinearSolverError
-from .pressure_step import solve_pressure_step
-from .transport import advance, explicit_step, implicit_set, stable_step, transport_operator
+from .phase_transport import advance_phases, phase_operator
+from .pressure_step import solve_pressure_step, well_rates
+from .pressure_terms import PressureTerms
+from .transport import advance, cfl_rates, implicit_set, transport_operator
 from .wells import BHP, INJECTOR
+
+ADVECTION = "advection"
+"""Name of the CFL limit of the total-flux advection (the effects' limits carry their names)."""
 
 log = logging.getLogger("resim")
 
@@ -48,16 +53,22 @@ class State:
     well_cumulative_oil: np.ndarray
     water_injected: float = 0.0
     water_produced: float = 0.0
+    water_released: float = 0.0   # by expansion and pore compaction (compressible) [m^3]
+    pressure: np.ndarray | None = None
     oil_produced: float = 0.0
     steps: int = 0
     pressure_solves: int = 0
     nonlinear_iterations: int = 0
     reports: int = 0
+    step_nonlinear_iterations: int = 0
+    limit_counts: dict = field(default_factory=dict)
 
     def copy(self):
         return replace(self, saturation=self.saturation.copy(),
                        well_cumulative_water=self.well_cumulative_water.copy(),
-                       well_cumulative_oil=self.well_cumulative_oil.copy())
+                       well_cumulative_oil=self.well_cumulative_oil.copy(),
+                       pressure=None if self.pressure is None else self.pressure.copy(),
+                       limit_counts=dict(self.limit_counts))
 
 
 @dataclass
@@ -75,6 +86,13 @@ class Interval:
     start_time: float
     balance_correction: float    # relative rate imbalance absorbed by the BHP wells
     implicit: np.ndarray         # particles updated implicitly (local implicit step)
+    advection_rate: np.ndarray   # (N,) CFL rate of the total-flux advection [1/s]
+    limiting_effect: str = ADVECTION
+    end_time: float = np.inf     # a compressible interval's planned end [s]
+    start_pressure: np.ndarray | None = None
+    pressure_rate: np.ndarray | None = None   # (N,) dp/dt over a compressible interval [Pa/s]
+    step_context: object = None  # what the effects' step limits use (phase form)
+    potential_difference: object = None       # psi = Phi_o - Phi_w (N,) or None
 
 
 @dataclass
@@ -87,41 +105,141 @@ class Timers:
 
 def initial_state(setup):
     n_wells = len(setup.wells)
-    return State(0.0, setup.initial_saturation.copy(), np.zeros(n_wells), np.zeros(n_wells))
+    state = State(0.0, setup.initial_saturation.copy(), np.zeros(n_wells), np.zeros(n_wells))
+    if setup.effects.compressibility is not None:
+        state.pressure = setup.initial_pressure.copy()
+    return state
 
 
 def pressure_update(setup, state):
     """Solve pressure at the state's saturation and build the transport operator."""
+    effects = setup.effects
     lam_w, lam_o = setup.mobilities(state.saturation)
-    total = lam_w + lam_o
-    tensor = total[:, None, None] * setup.permeability
+    length = _pressure_step_length(setup, state) if effects.compressibility else None
+    terms = PressureTerms(setup, state.saturation, lam_w, lam_o, state.pressure, length)
     source = np.zeros(setup.cloud.n_particles)
-    result = solve_pressure_step(setup.system, tensor, total, setup.wells, setup.bulk_volume,
-                                 source, setup.pressure_solver, setup.case.pressure_dependence)
+    result = solve_pressure_step(terms, setup.wells, setup.bulk_volume, source,
+                                 setup.pressure_solver, effects.pressure_dependence)
     if not np.all(np.isfinite(result.pressure)):
         raise FloatingPointError("the pressure solution is not finite")
-    rates, correction = _balanced_rates(setup, result.well_rates)
+    pressure_rate = None
+    if effects.compressibility is not None:
+        pressure_rate, correction = _conserve_mass(setup, terms, result, state.pressure, length)
+        rates = result.well_rates
+    else:
+        rates, correction = _balanced_rates(setup, result.well_rates)
     fraction = setup.fractional_flow(state.saturation)
     water_source, total_source, outflow = _external_terms(setup, rates, fraction)
-    fluxes = recover_fluxes(result.matrix, result.pressure, setup.bulk_volume,
-                            total_source - outflow, setup.fixed_pressure,
-                            setup.recovery_solver)
+    net_outflow = total_source - outflow
+    water_expansion = None
+    if pressure_rate is not None:
+        net_outflow = net_outflow - effects.compressibility.total_expansion(
+            setup.pore_volume, state.saturation, pressure_rate)
+        water_expansion = effects.compressibility.water_expansion(setup.pore_volume, pressure_rate)
+    fluxes = recover_phase_fluxes(result.assembled.pieces, result.pressure, setup.bulk_volume,
+                                  net_outflow, setup.fixed_pressure, setup.recovery_solver)
     water_source, total_source, outflow = _outlet_terms(setup, fluxes, water_source,
                                                         total_source, outflow)
-    operator = transport_operator(fluxes.flux, water_source, total_source, outflow,
-                                  setup.pore_volume)
-    derivative, cfl = setup.max_fractional_flow_derivative, setup.case.numerics.cfl
-    if setup.case.numerics.transport == "local-implicit":
-        implicit = implicit_set(operator, derivative, result.pressure)
-        step, particle = explicit_step(operator, derivative, cfl, implicit)
+    interval = _interval(setup, state, result, fluxes, (water_source, total_source, outflow),
+                         water_expansion, rates, correction)
+    if pressure_rate is not None:
+        interval.end_time = state.time + length
+        interval.start_pressure = state.pressure.copy()
+        interval.pressure_rate = pressure_rate
     else:
-        implicit = np.zeros(0, dtype=np.int64)
-        step, particle = stable_step(operator, derivative, cfl)
+        state.pressure = result.pressure
     state.pressure_solves += result.solves
     state.nonlinear_iterations += result.nonlinear_iterations
-    return Interval(result.pressure, rates, result.well_bhp, operator,
-                    float(water_source.sum()), step, particle, state.saturation.copy(),
-                    state.time, correction, implicit)
+    state.step_nonlinear_iterations = result.nonlinear_iterations
+    return interval
+
+
+def _interval(setup, state, result, fluxes, external, water_expansion, rates, correction):
+    """The :class:`Interval` of a pressure solution: transport operator and step limit."""
+    water_source, total_source, outflow = external
+    derivative, cfl = setup.max_fractional_flow_derivative, setup.case.numerics.cfl
+    implicit = np.zeros(0, dtype=np.int64)
+    context = psi = None
+    if setup.effects.phase_form:
+        operator = phase_operator(setup.pairs, fluxes.flux, water_source, total_source, outflow,
+                                  setup.pore_volume, water_expansion)
+        context = setup.step_context(state.saturation)
+        shift_w, shift_o = setup.effects.potential_shifts(state.saturation)
+        psi = None if setup.effects.capillarity else shift_w - shift_o
+    else:
+        operator = transport_operator(fluxes.flux, water_source, total_source, outflow,
+                                      setup.pore_volume, water_expansion)
+    advection = cfl_rates(operator, derivative) if not setup.effects.phase_form else \
+        np.maximum(operator.total_inflow(), 0.0) * derivative / setup.pore_volume
+    if setup.case.numerics.transport == "local-implicit" and not setup.effects.phase_form:
+        implicit = implicit_set(operator, derivative, result.pressure)
+        advection = advection.copy()
+        advection[implicit] = 0.0
+    interval = Interval(result.pressure, rates, result.well_bhp, operator,
+                        float(water_source.sum()), np.inf, 0, state.saturation.copy(),
+                        state.time, correction, implicit, advection, step_context=context,
+                        potential_difference=psi)
+    interval.stable_step, interval.limiting_particle, interval.limiting_effect = \
+        step_limit(setup, interval, state.saturation)
+    return interval
+
+
+def step_limit(setup, interval, saturation):
+    """(stable step [s], limiting particle, limiting effect name) at ``saturation`` (N,).
+
+    The step obeys cfl / (sum of every active limit's rate) at every particle; the name is
+    that of the largest share at the limiting particle.
+    """
+    rates = {ADVECTION: interval.advection_rate}
+    context = interval.step_context
+    if context is not None:
+        context.saturation = saturation
+        for effect in setup.effects.stepping_effects():
+            rates[effect.name] = effect.step_rates(context)
+    total = sum(rates.values())
+    particle = int(np.argmax(total))
+    if not total[particle] > 0:
+        return np.inf, particle, ADVECTION
+    name = max(rates, key=lambda key: rates[key][particle])
+    return setup.case.numerics.cfl / total[particle], particle, name
+
+
+def _pressure_step_length(setup, state):
+    """Backward-Euler step [s] of a compressible pressure update: the pressure interval,
+    cut at the next report time and the end (reports in PVI stop the transport earlier)."""
+    schedule = setup.case.schedule
+    length = setup.case.numerics.pressure_interval
+    if schedule.report_every:
+        k = np.floor(state.time / schedule.report_every + 1e-9) + 1
+        length = min(length, k * schedule.report_every - state.time)
+    if schedule.end:
+        length = min(length, schedule.end - state.time)
+    return max(length, setup.case.numerics.min_step)
+
+
+def _conserve_mass(setup, terms, result, old_pressure, length):
+    """(dp/dt (N,) [Pa/s], relative correction): shift the pressure level so the volume taken
+    up by compression equals the net inflow exactly.
+
+    The meshless operator is not a flux form, so sum_I V_I (S p)_I is not exactly zero and
+    the solved pressure gains or loses a little volume. Without a prescribed pressure the
+    level is shifted uniformly by delta (rates of BHP wells follow), which makes the
+    reservoir's volume balance exact and leaves every pressure difference unchanged.
+    """
+    if setup.fixed_pressure.any():
+        return (result.pressure - old_pressure) / length, 0.0
+    capacity = setup.bulk_volume * terms.accumulation     # [m^3/(Pa s)]
+    mobility = terms.total_mobility if result.factor is None else \
+        terms.total_mobility * result.factor
+    productivity = sum(w.index * mobility[w.particle] for w in setup.wells if w.control == BHP)
+    inflow = result.well_rates.sum() + setup.face_inflow.sum()
+    imbalance = inflow - capacity @ (result.pressure - old_pressure)
+    delta = imbalance / (capacity.sum() + productivity)
+    result.pressure = result.pressure + delta
+    result.well_rates, result.well_bhp = well_rates(setup.wells, result.pressure, mobility)
+    scale = max(abs(inflow), float(np.abs(capacity * (result.pressure - old_pressure)).sum()),
+                1e-300)
+    return (result.pressure - old_pressure) / length, float(abs(imbalance) / scale)
 
 
 def _balanced_rates(setup, rates):
@@ -172,17 +290,18 @@ def transport(setup, state, interval, target_time, timers):
     Returns True when the target was reached (False: a pressure update is due).
     """
     numerics = setup.case.numerics
-    operator = interval.operator
     max_step = numerics.max_step or np.inf
-    dt_stable = min(interval.stable_step, max_step)
-    low, high = setup.relperm.swc - BOUND_TOLERANCE, 1.0 - setup.relperm.sor + BOUND_TOLERANCE
+    low, high = saturation_bounds(setup)
+    varying = setup.effects.capillarity is not None
     while state.time < target_time:
-        dt = min(dt_stable, target_time - state.time)
+        stable, name = interval.stable_step, interval.limiting_effect
+        if varying:
+            stable, _, name = step_limit(setup, interval, state.saturation)
+        dt = min(stable, max_step, target_time - state.time)
         explicit_fraction = setup.fractional_flow(state.saturation)
         while True:
             fraction = explicit_fraction.copy()
-            saturation = advance(operator, state.saturation, fraction, dt, interval.implicit,
-                                 setup.fraction_table)
+            saturation = _advance(setup, interval, state.saturation, fraction, dt)
             bad = ~np.isfinite(saturation) | (saturation < low) | (saturation > high)
             if not bad.any():
                 break
@@ -197,6 +316,9 @@ def transport(setup, state, interval, target_time, timers):
                     f"transport step fell below the minimum {numerics.min_step:g} s at "
                     f"t = {state.time:.6g} s; limiting particle {particle} at "
                     f"{setup.cloud.points[particle].tolist()}")
+        limited = name if dt >= stable * (1 - 1e-12) else \
+            ("max_step" if dt >= max_step * (1 - 1e-12) else "report")
+        state.limit_counts[limited] = state.limit_counts.get(limited, 0) + 1
         _accumulate(setup, state, interval, fraction, dt)
         state.saturation = saturation
         state.time = state.time + dt if target_time - state.time > dt else target_time
@@ -211,6 +333,28 @@ def transport(setup, state, interval, target_time, timers):
     return True
 
 
+def saturation_bounds(setup):
+    """(low, high) accepted water saturations: [S_wc, 1 - S_or] to BOUND_TOLERANCE; [0, 1] when
+    compressible (expansion of the connate water moves S_w past S_wc legitimately)."""
+    if setup.effects.compressibility is not None:
+        return -BOUND_TOLERANCE, 1.0 + BOUND_TOLERANCE
+    return setup.relperm.swc - BOUND_TOLERANCE, 1.0 - setup.relperm.sor + BOUND_TOLERANCE
+
+
+def _advance(setup, interval, saturation, fraction, dt):
+    """One sub-step dt [s]: phase-potential upwinding with gravity or capillarity, else the
+    total-flux upwind operator (with its local implicit particles)."""
+    if not setup.effects.phase_form:
+        return advance(interval.operator, saturation, fraction, dt, interval.implicit,
+                       setup.fraction_table)
+    lam_w, lam_o = setup.mobilities(saturation)
+    psi = interval.potential_difference
+    if psi is None:
+        shift_w, shift_o = setup.effects.potential_shifts(saturation)
+        psi = shift_w - shift_o
+    return advance_phases(interval.operator, saturation, lam_w, lam_o, psi, fraction, dt)
+
+
 def _accumulate(setup, state, interval, fraction, dt):
     """Cumulative volumes over one sub-step dt [s]."""
     operator = interval.operator
@@ -218,6 +362,8 @@ def _accumulate(setup, state, interval, fraction, dt):
     produced = operator.external_outflow * fraction
     state.water_produced += dt * produced.sum()
     state.oil_produced += dt * (operator.external_outflow * (1.0 - fraction)).sum()
+    if operator.expansion is not None:
+        state.water_released -= dt * float(operator.expansion @ state.saturation)
     for k, (well, rate) in enumerate(zip(setup.wells, interval.well_rates)):
         if rate < 0:
             state.well_cumulative_water[k] += -rate * fraction[well.particle] * dt
@@ -232,9 +378,9 @@ def pvi(setup, state):
 
 
 def water_balance(setup, state):
-    """Injected - produced - change in place [m^3]."""
+    """Injected + released by expansion - produced - change in place [m^3]."""
     in_place = setup.pore_volume @ (state.saturation - setup.initial_saturation)
-    return state.water_injected - state.water_produced - in_place
+    return state.water_injected + state.water_released - state.water_produced - in_place
 
 
 def next_target(setup, state, interval):
@@ -277,9 +423,11 @@ def run_intervals(setup, state, on_report, timers, progress=None):
         limit = np.inf
         while True:
             start = clock.perf_counter()
-            reached = transport(setup, state, interval, min(target, saved.time + limit), timers)
+            reached = transport(setup, state, interval,
+                                min(target, saved.time + limit, interval.end_time), timers)
             timers.transport += clock.perf_counter() - start
             reached = reached and state.time >= target
+            _interpolate_pressure(state, interval)
             try:
                 start = clock.perf_counter()
                 interval = pressure_update(setup, state)
@@ -300,6 +448,13 @@ def run_intervals(setup, state, on_report, timers, progress=None):
             on_report(state, interval)
             if is_end:
                 return state
+
+
+def _interpolate_pressure(state, interval):
+    """A compressible interval ends where the transport stopped: p = p_n + (t - t_n) dp/dt."""
+    if interval.pressure_rate is not None:
+        state.pressure = interval.start_pressure + \
+            (state.time - interval.start_time) * interval.pressure_rate
 
 
 def _restore(state, saved):

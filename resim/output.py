@@ -81,7 +81,7 @@ RECORD_VARIABLES = {
                               "i4"),
     "pvi": _scalar("1", "pore volumes of water injected"),
     "water_volume_balance": _scalar("m3", "water volume balance error "
-                                          "(in place - initial - injected + produced)"),
+                                          "(injected + released - produced - change in place)"),
     "water_volume_balance_relative": _scalar("1", "water volume balance error / pore volume"),
     "field_oil_rate": _scalar("m3/s", "field surface oil production rate"),
     "field_water_rate": _scalar("m3/s", "field surface water production rate"),
@@ -92,11 +92,21 @@ RECORD_VARIABLES = {
     "pressure_solves": _scalar("1", "pressure solves since the start", "i8"),
     "time_steps": _scalar("1", "time steps since the start", "i8"),
     "nonlinear_iterations": _scalar("1", "nonlinear iterations since the start", "i8"),
+    "step_nonlinear_iterations": _scalar(
+        "1", "nonlinear iterations of the latest pressure update", "i8"),
+    "water_released": _scalar("m3", "water released by expansion and pore compaction since the "
+                                    "start (compressible runs; 0 otherwise)"),
+    "limiting_effect": _scalar("1", "what limited the latest transport step (0 report time or "
+                                    "max_step, 1 advection CFL, 2 gravity, 3 capillary diffusion)",
+                               "i4"),
 }
 """Every variable a record may give, by name."""
 
 WELL_CONTROLS = {"rate": 0, "bhp": 1, "shut": 2}
 """Codes of ``well_control``."""
+
+STEP_LIMITS = {"report": 0, "max_step": 0, "advection": 1, "gravity": 2, "capillarity": 3}
+"""Codes of ``limiting_effect``."""
 
 STATIC_VARIABLES = {
     "volume": VariableSpec(("particle",), "m{dimension}", "particle volume"),

@@ -7,9 +7,10 @@ its limits (a rate producer below its minimum BHP switches to BHP control, a
 BHP well whose rate exceeds its target switches back to rate control, a
 producer that would inject is shut unless cross-flow is allowed, and reopened
 when its particle pressure is above its BHP again), and the system is solved
-again until no well changes control. A stress-sensitive permeability
-k0 exp(c (p - p0)) (scene section [pressure_dependence]) makes the equation
-nonlinear; each control iteration then runs Newton or Picard (:mod:`resim.nonlinear`).
+again until no well changes control. The equation itself (phase form,
+accumulation) comes from :mod:`resim.pressure_terms`; the pressure-dependence
+effect makes it nonlinear, and each control iteration then runs Newton or
+Picard (:mod:`resim.nonlinear`).
 """
 
 from dataclasses import dataclass
@@ -26,70 +27,70 @@ NONLINEAR_TOLERANCE = 1e-9
 
 @dataclass
 class PressureStepResult:
-    """Pressure (N,) [Pa], well rates (W,) [m^3/s, + injection], BHP (W,) [Pa], and counts."""
+    """Pressure (N,) [Pa], the assembled operator at the solution
+    (:class:`resim.pressure_terms.AssembledPressure`), well rates (W,) [m^3/s, + injection],
+    BHP (W,) [Pa], the mobility factor (N,) of a pressure-dependent run (else None), counts."""
 
     pressure: np.ndarray
-    matrix: object
+    assembled: object
     well_rates: np.ndarray
     well_bhp: np.ndarray
     solves: int
     linear_iterations: int
     nonlinear_iterations: int = 0
+    factor: np.ndarray | None = None
+
+    @property
+    def matrix(self):
+        return self.assembled.matrix
 
 
 class WellPressureProblem:
-    """The pressure system with well terms; with ``dependence`` set, k = k0 exp(c (p - p0)).
+    """The pressure equation with well terms, frozen at a pressure: the interface of
+    :mod:`resim.nonlinear` (``linear_system(x)``, x the reduced unknowns; x None or no
+    ``dependence``: the mobility at the reference pressure)."""
 
-    ``linear_system(x)`` is the system frozen at the reduced unknowns x (x None: k = k0),
-    the interface of :mod:`resim.nonlinear`.
-    """
-
-    def __init__(self, system, tensor, total_mobility, wells, bulk_volumes, source):
-        self.system, self.tensor, self.total_mobility = system, tensor, total_mobility
+    def __init__(self, terms, wells, bulk_volumes, source):
+        self.terms, self.system = terms, terms.system
         self.wells, self.bulk_volumes, self.source = wells, bulk_volumes, source
         self.dependence = None
-        self._base_matrix = None
+        self._base = None
 
-    def base_matrix(self):
-        """S at k = k0, assembled once per pressure update."""
-        if self._base_matrix is None:
-            self._base_matrix = self.system.full_matrix(self.tensor)
-        return self._base_matrix
+    def base(self):
+        """The operator without pressure dependence, assembled once per pressure update."""
+        if self._base is None:
+            self._base = self.terms.assemble(None)
+        return self._base
+
+    def assembled(self, unknowns):
+        if unknowns is None or self.dependence is None:
+            return self.base(), None
+        factor = self.dependence.factor(self.system.expand(unknowns))
+        return self.terms.assemble(factor), factor
 
     def linear_system(self, unknowns):
-        n = self.source.size
-        if unknowns is None or self.dependence is None:
-            factor = np.ones(n)
-            matrix = self.base_matrix()
-        else:
-            factor = permeability_factor(self.dependence, self.system.expand(unknowns))
-            matrix = self.system.full_matrix(self.tensor * factor[:, None, None])
-        well_source, diagonal = _well_terms(self.wells, self.total_mobility * factor,
-                                            self.bulk_volumes, n)
-        return self.system.reduced_from(self.system.with_diagonal(matrix, diagonal),
-                                        self.source + well_source, has_sink=bool(diagonal.any()))
+        assembled, factor = self.assembled(unknowns)
+        mobility = self.terms.total_mobility if factor is None else \
+            self.terms.total_mobility * factor
+        well_source, diagonal = _well_terms(self.wells, mobility, self.bulk_volumes,
+                                            self.source.size)
+        if self.terms.accumulation is not None:
+            diagonal = diagonal + self.terms.accumulation
+        return self.system.reduced_from(
+            self.system.with_diagonal(assembled.matrix, diagonal),
+            self.source + assembled.source + well_source, has_sink=bool(diagonal.any()))
 
 
-def permeability_factor(dependence, pressure):
-    """(N,) k(p)/k0 = exp(c (p - p0)), ones without pressure dependence."""
-    if dependence is None:
-        return np.ones(pressure.size)
-    exponent = dependence.permeability_coefficient * (pressure - dependence.reference_pressure)
-    return np.exp(np.clip(exponent, -700.0, 700.0))
-
-
-def solve_pressure_step(system, tensor, total_mobility, wells, bulk_volumes, source, solver,
-                        dependence=None):
+def solve_pressure_step(terms, wells, bulk_volumes, source, solver, dependence=None):
     """Solve the pressure equation with well controls; updates ``well.control`` in place.
 
-    tensor (N, d, d) = lambda_t K [m^2/(Pa s)]; total_mobility (N,) [1/(Pa s)];
-    bulk_volumes (N,) [m^3]; source (N,) other sources per unit volume [1/s];
-    solver: a solver name or a :class:`resim.linear_solvers.ReusedPreconditioner`;
-    dependence: None, or a stress-sensitive permeability k0 exp(c (p - p0)) (object with
-    permeability_coefficient, reference_pressure, method), which makes the equation
-    nonlinear: solved by Newton or Picard from the solution with k = k0.
+    terms: :class:`resim.pressure_terms.PressureTerms` of this update; bulk_volumes (N,)
+    [m^3]; source (N,) other sources per unit volume [1/s]; solver: a solver name or a
+    :class:`resim.linear_solvers.ReusedPreconditioner`; dependence: None, or the
+    pressure-dependence effect (``factor(p)``, ``method``), which makes the equation
+    nonlinear: solved by Newton or Picard from the solution at the reference mobility.
     """
-    problem = WellPressureProblem(system, tensor, total_mobility, wells, bulk_volumes, source)
+    problem = WellPressureProblem(terms, wells, bulk_volumes, source)
     solves = iterations = nonlinear = 0
     shut_now = set()
     for _ in range(MAX_CONTROL_ITERATIONS):
@@ -101,17 +102,16 @@ def solve_pressure_step(system, tensor, total_mobility, wells, bulk_volumes, sou
             problem.dependence = dependence
             iterate = newton if dependence.method == "newton" else picard
             unknowns, history = iterate(problem, unknowns, rtol=NONLINEAR_TOLERANCE)
-            problem.dependence = None
             nonlinear += history.iterations
             solves += history.iterations
-        pressure = system.expand(unknowns)
-        factor = permeability_factor(dependence, pressure)
-        mobility = total_mobility * factor
+        assembled, factor = problem.assembled(unknowns)
+        problem.dependence = None
+        pressure = terms.system.expand(unknowns)
+        mobility = terms.total_mobility if factor is None else terms.total_mobility * factor
         rates, bhp = well_rates(wells, pressure, mobility)
         if not _switch_controls(wells, pressure, rates, bhp, shut_now):
-            matrix = problem.base_matrix() if dependence is None else \
-                system.full_matrix(tensor * factor[:, None, None])
-            return PressureStepResult(pressure, matrix, rates, bhp, solves, iterations, nonlinear)
+            return PressureStepResult(pressure, assembled, rates, bhp, solves, iterations,
+                                      nonlinear, factor)
     raise RuntimeError(f"well controls did not settle in {MAX_CONTROL_ITERATIONS} solves: "
                        + ", ".join(f"{w.name}={w.control}" for w in wells))
 

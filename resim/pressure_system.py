@@ -49,11 +49,20 @@ class PressureSystem:
         diagonal (N,), optional: an implicit source coefficient added to the diagonal
         [1/s per Pa], e.g. WI * lambda / V of a pressure-controlled well.
         """
+        return self.matrix_from(self.fill_data(tensor), diagonal)
+
+    def fill_data(self, tensor):
+        """Values (nnz,) of S for the tensor (N, d, d), unchecked: a phase operator may have
+        rows that vanish where its phase is immobile (their sum is checked)."""
         if self.scheme.isotropic_only:
             check_isotropic(tensor, self.scheme.name)
-        data = self.scheme.fill(tensor, self.flux)
+        return self.scheme.fill(tensor, self.flux)
+
+    def matrix_from(self, data, diagonal=None):
+        """S (N, N) from values (nnz,) (a fill, or a sum of fills), rows checked."""
         self._check_rows(data)
         if diagonal is not None:
+            data = data.copy()
             data[self.scheme.diagonal_position] += diagonal
         return self.scheme.matrix(data)
 

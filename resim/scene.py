@@ -26,6 +26,8 @@ import numpy as np
 
 from .linear_solvers import SOLVERS
 from .reservoir_model import LAYOUTS, Particles, ReservoirModel, check_particles, load_model
+from .scene_effects import (CAPILLARITY, COMPRESSIBILITY, GRAVITY, SECTIONS, EffectSpecs,
+                            read_effects)
 from .schemes import SCHEMES
 from .units import (check_keys, check_range, key_name, read_choice, read_flag, read_integer,
                     read_quantities, read_quantity, read_table, read_tables, read_text, to_si)
@@ -37,8 +39,6 @@ WELL_TYPES = (INJECTOR, PRODUCER)
 FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 FACE_TYPES = ("rate", "pressure")
 RELPERM_MODELS = ("corey", "table")
-AVAILABLE_EFFECTS = ()
-"""Names accepted in ``effects = [...]`` (none yet: gravity, capillarity... are to come)."""
 
 DEFAULT_WELL_RADIUS = 0.1
 """[m]"""
@@ -94,10 +94,9 @@ class TableRelPerm:
 
 @dataclass
 class Phase:
-    """One fluid phase: viscosity [Pa s]; density [kg/m**3] or None (not needed yet)."""
+    """One fluid phase: viscosity [Pa s] (densities belong to the [gravity] effect)."""
 
     viscosity: float
-    density: float | None = None
 
 
 @dataclass
@@ -196,17 +195,6 @@ class Numerics:
 
 
 @dataclass
-class PressureDependence:
-    """Stress-sensitive permeability k(p) = k0 exp(c_k (p - p0)) of the optional
-    [pressure_dependence] section: c_k [1/Pa], p0 [Pa], and the nonlinear method
-    ("newton" or "picard") of the pressure equation."""
-
-    permeability_coefficient: float
-    reference_pressure: float
-    method: str = "newton"
-
-
-@dataclass
 class Initial:
     """Initial water saturation [1] (uniform) and reference pressure [Pa]."""
 
@@ -234,8 +222,12 @@ class Case:
     particles: Particles
     numerics: Numerics
     initial: Initial
-    effects: list[str]
-    pressure_dependence: "PressureDependence | None" = None
+    effects: EffectSpecs = field(default_factory=lambda: EffectSpecs([]))
+
+    @property
+    def pressure_dependence(self):
+        """The [pressure_dependence] parameters, or None without that effect."""
+        return self.effects.pressure_dependence
 
     def build(self):
         """(cloud, rock) of the model for the case's particle recipe."""
@@ -244,7 +236,7 @@ class Case:
 
 
 TOP_LEVEL_KEYS = {"model", "description", "effects", "relperm", "fluid", "wells", "boundary",
-                  "schedule", "particles", "numerics", "initial", "pressure_dependence"}
+                  "schedule", "particles", "numerics", "initial", *SECTIONS}
 REQUIRED_TOP_LEVEL_KEYS = ("model", "relperm", "fluid", "schedule", "particles")
 
 
@@ -273,10 +265,12 @@ def load_case(path):
 def read_case(data, model, path=None, text=""):
     """The :class:`Case` of a parsed scene (dict) on a loaded :class:`ReservoirModel`."""
     check_keys(data, "", TOP_LEVEL_KEYS, required=REQUIRED_TOP_LEVEL_KEYS)
+    effects = read_effects(data)
     relperm = read_relperm(read_table(data, "relperm", ""))
     wells = read_wells(read_tables(data, "wells", ""), model)
     boundary = read_boundary(read_tables(data, "boundary", ""), model)
-    check_drive(wells, boundary)
+    check_drive(wells, boundary, compressible=COMPRESSIBILITY in effects)
+    numerics_table = read_table(data, "numerics", "", default={})
     particles = read_particles(read_table(data, "particles", ""))
     check_particles(model, particles)
     return Case(
@@ -291,27 +285,10 @@ def read_case(data, model, path=None, text=""):
         boundary=boundary,
         schedule=read_schedule(read_table(data, "schedule", "")),
         particles=particles,
-        numerics=read_numerics(read_table(data, "numerics", "", default={})),
+        numerics=read_numerics(numerics_table, effects=effects),
         initial=read_initial(read_table(data, "initial", "", default={}), relperm),
-        effects=read_effects(data),
-        pressure_dependence=read_pressure_dependence(
-            read_table(data, "pressure_dependence", "", default=None)),
+        effects=effects,
     )
-
-
-def read_pressure_dependence(table, where="pressure_dependence"):
-    """:class:`PressureDependence` of the optional [pressure_dependence] table, or None."""
-    if table is None:
-        return None
-    check_keys(table, where, {"permeability_coefficient", "reference_pressure", "method"},
-               required=("permeability_coefficient", "reference_pressure"))
-    dependence = PressureDependence(
-        read_quantity(table, "permeability_coefficient", "compressibility", where),
-        read_quantity(table, "reference_pressure", "pressure", where),
-        read_choice(table, "method", ("newton", "picard"), where, default="newton"))
-    check_range(dependence.permeability_coefficient, f"{where}.permeability_coefficient", 0.0,
-                lower_open=True)
-    return dependence
 
 
 def read_relperm(table, where="relperm"):
@@ -370,12 +347,13 @@ def read_fluid(table, where="fluid"):
 
 def read_phase(table, where):
     """:class:`Phase` of a [fluid.<phase>] table."""
-    check_keys(table, where, {"viscosity", "density"}, required=("viscosity",))
-    phase = Phase(read_quantity(table, "viscosity", "viscosity", where),
-                  read_quantity(table, "density", "density", where, default=None))
+    if "density" in table:
+        phase = where.rsplit(".", 1)[-1]
+        raise ValueError(f"{where}.density: densities are parameters of the gravity effect; add "
+                         f"\"gravity\" to effects = [...] and give {phase}_density in [gravity]")
+    check_keys(table, where, {"viscosity"}, required=("viscosity",))
+    phase = Phase(read_quantity(table, "viscosity", "viscosity", where))
     check_range(phase.viscosity, f"{where}.viscosity", 0.0, lower_open=True)
-    if phase.density is not None:
-        check_range(phase.density, f"{where}.density", 0.0, lower_open=True)
     return phase
 
 
@@ -456,8 +434,11 @@ def read_boundary(tables, model, where="boundary"):
     return conditions
 
 
-def check_drive(wells, boundary):
-    """Raise ValueError unless something drives the flow and, with no pressure fixed, rates balance."""
+def check_drive(wells, boundary, compressible=False):
+    """Raise ValueError unless something drives the flow and, with no pressure fixed, rates
+    balance (a compressible reservoir may be produced or filled without balance)."""
+    if compressible:
+        return
     if not wells and not boundary:
         raise ValueError("wells: the scene has no [[wells]] and no [[boundary]] entries, so "
                          "nothing drives the flow")
@@ -515,9 +496,14 @@ def read_particles(table, where="particles"):
     )
 
 
-def read_numerics(table, where="numerics"):
-    """:class:`Numerics` of the [numerics] table (all keys optional)."""
-    defaults = Numerics()
+def read_numerics(table, where="numerics", effects=None):
+    """:class:`Numerics` of the [numerics] table (all keys optional).
+
+    With gravity or capillarity the transport is explicit (phase-potential upwinding
+    has no local implicit step); asking for "local-implicit" then is an error.
+    """
+    phase_effects = effects is not None and (GRAVITY in effects or CAPILLARITY in effects)
+    defaults = Numerics(transport="explicit") if phase_effects else Numerics()
     check_keys(table, where, set(vars(defaults)))
     numerics = Numerics(
         scheme=read_choice(table, "scheme", ("default", *SCHEMES), where, default=defaults.scheme),
@@ -532,6 +518,13 @@ def read_numerics(table, where="numerics"):
         transport=read_choice(table, "transport", ("local-implicit", "explicit"), where,
                               default=defaults.transport),
     )
+    if phase_effects and numerics.transport != "explicit":
+        raise ValueError(f"{where}.transport: 'local-implicit' is not available with gravity or "
+                         "capillarity (their phase-potential upwind transport is explicit); use "
+                         "'explicit' or leave the key out")
+    if effects is not None and COMPRESSIBILITY in effects and numerics.pressure_interval is None:
+        raise ValueError(f"{where}.pressure_interval: the compressibility effect needs the time "
+                         "step of its pressure equation; give pressure_interval, e.g. '1 day'")
     check_range(numerics.cfl, f"{where}.cfl", 0.0, 1.0, lower_open=True)
     check_range(numerics.saturation_change, f"{where}.saturation_change", 0.0, 1.0, lower_open=True)
     if numerics.pressure_interval is not None:
@@ -555,18 +548,6 @@ def read_initial(table, relperm, where="initial"):
                 1.0 - relperm.sor)
     check_range(initial.pressure, f"{where}.pressure", 0.0, lower_open=True)
     return initial
-
-
-def read_effects(data, key="effects"):
-    """The list of effect names of the top-level ``effects = [...]`` (only [] for now)."""
-    effects = data.get(key, [])
-    if not isinstance(effects, list) or not all(isinstance(name, str) for name in effects):
-        raise ValueError(f"{key}: expected a list of effect names, got {effects!r}")
-    for name in effects:
-        if name not in AVAILABLE_EFFECTS:
-            raise ValueError(f"{key}: effect {name!r} is not available yet (available: "
-                             f"{', '.join(AVAILABLE_EFFECTS) or 'none'})")
-    return list(effects)
 
 
 def _model_path(data, path):

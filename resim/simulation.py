@@ -16,7 +16,7 @@ import numpy as np
 
 from . import __version__
 from . import impes
-from .output import TimeSeriesWriter, open_results, read_last_state
+from .output import STEP_LIMITS, TimeSeriesWriter, open_results, read_last_state
 from .scene import load_case
 from .simulation_setup import build_setup
 from .wells import INJECTOR
@@ -38,10 +38,19 @@ class RunSummary:
     max_balance_relative: float
     failures: int
     max_rate_imbalance: float = 0.0
-
+    effects: tuple = ()
+    terms: tuple = ()
+    limit_counts: dict = None
+    nonlinear_iterations: int = 0
 
     def text(self):
-        return (f"{self.steps} transport steps, {self.pressure_solves} pressure solves, "
+        limits = ", ".join(f"{name} {count}" for name, count in
+                           sorted((self.limit_counts or {}).items(), key=lambda kv: -kv[1]))
+        return (f"effects: {', '.join(self.effects) or 'none'}; terms built: "
+                f"{', '.join(self.terms)}\n"
+                f"steps limited by: {limits or 'none'}; nonlinear iterations "
+                f"{self.nonlinear_iterations}\n"
+                f"{self.steps} transport steps, {self.pressure_solves} pressure solves, "
                 f"{self.reports} reports; wall {self.total_seconds:.2f} s = pressure "
                 f"{self.pressure_seconds:.2f} + transport {self.transport_seconds:.2f} + output "
                 f"{self.output_seconds:.2f} s; max |water balance| = "
@@ -95,7 +104,9 @@ def _run_to_file(case, path, restart, progress):
             bar.close()
     summary = RunSummary(state.steps, state.pressure_solves, state.reports, timers.pressure,
                          timers.transport, timers.output, clock.perf_counter() - started,
-                         recorder.max_balance, len(timers.failures), recorder.max_imbalance)
+                         recorder.max_balance, len(timers.failures), recorder.max_imbalance,
+                         tuple(setup.effects.names), tuple(setup.effects.terms),
+                         dict(state.limit_counts), state.nonlinear_iterations)
     if progress:
         print(summary.text())
     return summary
@@ -129,7 +140,7 @@ def report_record(setup, state, interval, oil_in_place):
     field_oil = float(outflow @ (1.0 - fraction))
     balance = impes.water_balance(setup, state)
     return {
-        "pressure": interval.pressure,
+        "pressure": state.pressure,
         "water_saturation": state.saturation,
         "well_water_rate": water_rate,
         "well_oil_rate": oil_rate,
@@ -150,6 +161,9 @@ def report_record(setup, state, interval, oil_in_place):
         "pressure_solves": state.pressure_solves,
         "time_steps": state.steps,
         "nonlinear_iterations": state.nonlinear_iterations,
+        "step_nonlinear_iterations": state.step_nonlinear_iterations,
+        "water_released": state.water_released,
+        "limiting_effect": STEP_LIMITS.get(interval.limiting_effect, 0),
     }
 
 
@@ -185,9 +199,8 @@ def _global_attributes(case, setup):
         "resim_version": __version__,
         "scheme": setup.system.scheme.name,
         "smoothing_ratio": float(setup.cloud.smoothing_ratio),
-        "effects": ",".join(getattr(case, "effects", []) or []),
-        "terms": "pressure:darcy,transport:upwind" + (
-            ",pressure:stress-sensitive-permeability" if case.pressure_dependence else ""),
+        "effects": ",".join(setup.effects.names),
+        "terms": ",".join(setup.effects.terms),
         "n_particles": int(setup.cloud.n_particles),
         "Conventions": "CF-1.8",
     }
@@ -207,10 +220,19 @@ def _resume(setup, path):
     state.steps = int(record["time_steps"])
     state.pressure_solves = int(record["pressure_solves"])
     state.nonlinear_iterations = int(record["nonlinear_iterations"])
+    state.water_released = _finite_or_zero(record.get("water_released"))
+    state.water_produced += state.water_released
+    if setup.effects.compressibility is not None:
+        state.pressure = np.asarray(record["pressure"], dtype=float).copy()
     state.reports = count
     for well, control in zip(setup.wells, np.asarray(record["well_control"]).ravel()):
         well.control = int(control)
     return state, TimeSeriesWriter.reopen(path)
+
+
+def _finite_or_zero(value):
+    value = np.nan if value is None else float(np.asarray(value))
+    return value if np.isfinite(value) else 0.0
 
 
 def _progress_bar(setup, state):

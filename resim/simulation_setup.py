@@ -9,11 +9,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from types import SimpleNamespace
+
 from . import relperm as rp
 from .boundary import Dirichlet, FluxBoundary
+from .effects import build_effects
 from .flux_recovery import RECOVERY_TOLERANCE
 from .linear_solvers import ReusedPreconditioner
 from .pressure_system import PressureSystem
+from .phase_transport import StepContext, pair_list
 from .transport import fractional_flow_table
 from .scene import check_drive
 from .units import check_range
@@ -45,6 +49,9 @@ class SimulationSetup:
     max_fractional_flow_derivative: float
     initial_saturation: np.ndarray
     fraction_table: tuple         # (saturations, f_w) for the implicit particles
+    effects: object = None        # resim.effects.ActiveEffects: only what the scene names
+    pairs: object = None          # resim.phase_transport.PairList (phase form only)
+    initial_pressure: np.ndarray | None = None   # [Pa] (compressible runs)
     pressure_solver: object = None
     recovery_solver: object = None
 
@@ -63,6 +70,12 @@ class SimulationSetup:
 
     def fractional_flow(self, saturation):
         return rp.fractional_flow(self.relperm, saturation, self.water_viscosity, self.oil_viscosity)
+
+    def step_context(self, saturation):
+        """A fresh :class:`resim.phase_transport.StepContext` for one interval's step limits."""
+        context = StepContext(self.pairs, self.pore_volume)
+        context.saturation = saturation
+        return context
 
     def mobilities(self, saturation):
         """(lambda_w, lambda_o) (N,) [1/(Pa s)]."""
@@ -83,13 +96,45 @@ def build_setup(case):
     initial = np.full(cloud.n_particles, float(case.initial.water_saturation))
     check_range(float(case.initial.water_saturation), "initial.water_saturation", relperm.swc,
                 1.0 - relperm.sor)
-    check_drive(case.wells, case.boundary)
-    return SimulationSetup(
+    check_drive(case.wells, case.boundary, compressible="compressibility" in case.effects)
+    _check_effects(case, cloud)
+    effects = build_effects(case.effects, _effect_context(cloud, rock, relperm, mu_w, mu_o))
+    setup = SimulationSetup(
         case, cloud, rock.permeability, bulk, rock.porosity * bulk, relperm, mu_w, mu_o, wells,
         system, inflow, float(case.initial.water_saturation),
         float(rp.max_fractional_flow_derivative(relperm, mu_w, mu_o)), initial,
         fractional_flow_table(lambda s: rp.fractional_flow(relperm, s, mu_w, mu_o),
-                              relperm.swc, 1.0 - relperm.sor))
+                              relperm.swc, 1.0 - relperm.sor), effects)
+    if effects.phase_form:
+        setup.pairs = pair_list(system.full_matrix(rock.permeability), bulk)
+    if effects.compressibility is not None:
+        setup.initial_pressure = np.full(cloud.n_particles, float(case.initial.pressure))
+    return setup
+
+
+def _check_effects(case, cloud):
+    """Checks of the effects against the built model (the scene was checked when read)."""
+    if "gravity" in case.effects and cloud.dimension == 1:
+        raise ValueError("effects: gravity needs a vertical direction; a 1D model has none. "
+                         "Use a 2D cross-section (x, z) or a 3D model")
+    if "compressibility" in case.effects and not case.numerics.pressure_interval:
+        raise ValueError("numerics.pressure_interval: the compressibility effect needs the time "
+                         "step of its pressure equation; give pressure_interval, e.g. '1 day'")
+    if ("gravity" in case.effects or "capillarity" in case.effects) and \
+            case.numerics.transport != "explicit":
+        raise ValueError("numerics.transport: gravity and capillarity need the explicit "
+                         "phase-potential upwind transport; set transport = 'explicit'")
+
+
+def _effect_context(cloud, rock, relperm, mu_w, mu_o):
+    """What the effects are built on: cloud, porosity, relperm, mobilities and their slope."""
+    grid = np.linspace(relperm.swc, 1.0 - relperm.sor, 4097)
+    slope = max(float(np.abs(relperm.water_derivative(grid)).max()) / mu_w,
+                float(np.abs(relperm.oil_derivative(grid)).max()) / mu_o)
+    return SimpleNamespace(
+        cloud=cloud, porosity=rock.porosity, relperm=relperm, max_mobility_slope=slope,
+        water_mobility=lambda s: relperm.water(s) / mu_w,
+        oil_mobility=lambda s: relperm.oil(s) / mu_o)
 
 
 def relperm_of(spec):

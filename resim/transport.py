@@ -47,7 +47,8 @@ class TransportOperator:
     inflow: (N, N) CSR, inflow[I, J] = max(F_JI, 0) [m^3/s]; outflow: total leaving
     each particle (pairs and outside) [m^3/s]; water_source: water entering from
     outside [m^3/s]; total_source: all fluid entering from outside [m^3/s];
-    pore_volume [m^3].
+    pore_volume [m^3]; expansion: PV (c_r + c_w) dp/dt [m^3/s] of a compressible run
+    (the water term -expansion * S_w), or None.
     """
 
     inflow: sp.csr_matrix
@@ -56,19 +57,21 @@ class TransportOperator:
     total_source: np.ndarray
     external_outflow: np.ndarray
     pore_volume: np.ndarray
+    expansion: np.ndarray | None = None
 
     def total_inflow(self):
         """(N,) everything entering each particle [m^3/s]."""
         return np.asarray(self.inflow.sum(axis=1)).ravel() + self.total_source
 
 
-def transport_operator(flux, water_source, total_source, external_outflow, pore_volume):
+def transport_operator(flux, water_source, total_source, external_outflow, pore_volume,
+                       expansion=None):
     """Build the operator from the pair fluxes (N, N) CSR and the external terms (N,)."""
     positive = flux.maximum(0.0).tocsr()
     inflow = positive.T.tocsr()
     outflow = np.asarray(positive.sum(axis=1)).ravel() + external_outflow
     return TransportOperator(inflow, outflow, water_source, total_source, external_outflow,
-                             pore_volume)
+                             pore_volume, expansion)
 
 
 def stable_step(operator, max_fractional_flow_derivative, cfl):
@@ -81,8 +84,15 @@ def stable_step(operator, max_fractional_flow_derivative, cfl):
 
 
 def cfl_rates(operator, max_fractional_flow_derivative):
-    """(N,) inflow * max f' / PV [1/s]: the explicit step must stay below cfl / rate."""
-    return operator.total_inflow() * max_fractional_flow_derivative / operator.pore_volume
+    """(N,) inflow * max f' / PV [1/s]: the explicit step must stay below cfl / rate.
+
+    A compressible particle may send out more than it receives (expansion): the
+    larger of inflow and outflow counts then.
+    """
+    through = operator.total_inflow()
+    if operator.expansion is not None:
+        through = np.maximum(through, operator.outflow)
+    return through * max_fractional_flow_derivative / operator.pore_volume
 
 
 def implicit_set(operator, max_fractional_flow_derivative, pressure):
@@ -125,6 +135,8 @@ def advance(operator, saturation, fractional_flow, dt, implicit=None, table=None
         new_implicit = _implicit_update(implicit, operator, saturation, fractional_flow, dt, table)
     change = operator.inflow @ fractional_flow + operator.water_source \
         - operator.outflow * fractional_flow
+    if operator.expansion is not None:
+        change = change - operator.expansion * saturation
     updated = saturation + dt * change / operator.pore_volume
     if new_implicit is not None:
         updated[implicit] = new_implicit
@@ -134,9 +146,11 @@ def advance(operator, saturation, fractional_flow, dt, implicit=None, table=None
 def _implicit_update(implicit, operator, saturation, fractional_flow, dt, table):
     inflow = operator.inflow
     values = np.empty(implicit.size)
+    expansion = operator.expansion if operator.expansion is not None else \
+        np.zeros(saturation.size)
     implicit_sweeps(implicit, inflow.indptr, inflow.indices, inflow.data, saturation,
                     fractional_flow, operator.outflow, operator.water_source,
-                    operator.pore_volume, dt, table[0], table[1], values)
+                    operator.pore_volume, dt, table[0], table[1], values, expansion)
     return values
 
 
@@ -155,10 +169,10 @@ def _table_value(s, table_s, table_f):
 
 @numba.njit(cache=True)
 def implicit_sweeps(implicit, indptr, indices, data, saturation, fraction, outflow,
-                    water_source, pore_volume, dt, table_s, table_f, values):
+                    water_source, pore_volume, dt, table_s, table_f, values, expansion):
     """Backward-Euler saturations of the implicit particles (into values, and f into fraction).
 
-    Solves PV (S - S_old)/dt + outflow f(S) = water_source + sum_J inflow_IJ f_J
+    Solves PV (S - S_old)/dt + outflow f(S) + expansion S = water_source + sum_J inflow_IJ f_J
     by bisection for each implicit particle, sweeping in the given order until
     no value changes by more than 1e-15.
     """
@@ -173,7 +187,7 @@ def implicit_sweeps(implicit, indptr, indices, data, saturation, fraction, outfl
             scale = pore_volume[i] / dt
             for _ in range(60):
                 middle = 0.5 * (low + high)
-                residual = scale * (middle - saturation[i]) + \
+                residual = scale * (middle - saturation[i]) + expansion[i] * middle + \
                     outflow[i] * _table_value(middle, table_s, table_f) - entering
                 if residual > 0.0:
                     high = middle

@@ -52,6 +52,7 @@ DIMENSIONS = {
     "angle": ("radian", "30 deg"),
     "dimensionless": ("dimensionless", "0.2"),
     "compressibility": ("1/Pa", "1e-5 1/bar"),
+    "acceleration": ("m/s**2", "9.80665 m/s^2"),
 }
 """Dimension name -> (SI unit, example shown in error messages)."""
 

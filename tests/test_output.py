@@ -35,7 +35,8 @@ def record(k):
         "field_oil_rate": 1e-3, "field_water_rate": 5e-4 * k, "field_water_cut": 0.3 * k,
         "cumulative_oil": 86.4 * k, "recovery_factor": 0.02 * k,
         "cumulative_water_injected": 86.4 * k, "pressure_solves": 10 * k, "time_steps": 10 * k,
-        "nonlinear_iterations": 0,
+        "nonlinear_iterations": 0, "step_nonlinear_iterations": k, "water_released": 0.5 * k,
+        "limiting_effect": k % 4,
     }
 
 

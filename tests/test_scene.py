@@ -44,7 +44,7 @@ def test_every_shipped_case_loads_and_builds(path):
         assert case.model.geometry.contains(well.position)
     assert case.wells or case.boundary
     assert case.text == path.read_text() and case.path == path
-    assert case.effects == []
+    assert case.effects.names == []
     assert 1e-4 < case.fluid.water.viscosity < 1e-1 and 1e-4 < case.fluid.oil.viscosity < 1e-1
 
 
@@ -61,7 +61,6 @@ def test_quarter_five_spot_values_are_si():
     assert case.relperm == CoreyRelPerm(swc=0.1, sor=0.1, nw=2.0, no=2.0, krw_max=1.0, kro_max=1.0)
     assert case.fluid.water.viscosity == pytest.approx(1e-3)
     assert case.fluid.oil.viscosity == pytest.approx(5e-3)
-    assert case.fluid.water.density == 1000.0
     assert (case.schedule.end, case.schedule.end_pvi) == (None, 1.0)
     assert case.schedule.report_every_pvi == 0.05
     assert (case.particles.spacing, case.particles.layout) == (10.0, "cell")
@@ -214,7 +213,10 @@ def test_wrong_types_and_units_are_named(quarter, keys, value, message):
     (("numerics", "cfl"), 1.5, "numerics.cfl: 1.5 is out of range"),
     (("numerics", "max_step"), "0.01 s", "numerics.max_step: 0.01 is out of range"),
     (("initial", "water_saturation"), 0.95, "initial.water_saturation: 0.95 is out of range; valid values lie in [0.1, 0.9]"),
-    (("effects",), ["gravity"], "effects: effect 'gravity' is not available yet"),
+    (("effects",), ["gravity"], "effects: 'gravity' is called for but the scene has no [gravity]"),
+    (("effects",), ["magnetism"], "effects: unknown effect 'magnetism'"),
+    (("fluid", "water", "density"), "1000 kg/m3", "fluid.water.density: densities are parameters "
+                                                  "of the gravity effect"),
 ])
 def test_bad_values_are_refused_with_the_valid_range(quarter, keys, value, message):
     assert error_of(quarter, set_key(*keys, value=value)).startswith(message)
@@ -244,7 +246,7 @@ def test_defaults(quarter):
     assert case.numerics.min_step == pytest.approx(1e-6 * DAY)
     assert case.numerics.pressure_interval is None and case.numerics.max_step is None
     assert case.initial.water_saturation == 0.1 and case.initial.pressure == 100 * BAR
-    assert case.effects == [] and case.boundary == []
+    assert case.effects.names == [] and case.boundary == []
 
 
 def test_boundary_entries(quarter):

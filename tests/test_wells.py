@@ -16,6 +16,7 @@ import pytest
 import resim
 from resim.boundary import Dirichlet
 from resim.pressure_step import solve_pressure_step
+from resim.pressure_terms import PressureTerms
 from resim.scene import Well as WellSpec
 from resim.scene import load_case
 from resim.wells import BHP, RATE, SHUT, place_wells
@@ -73,8 +74,9 @@ class RadialProblem:
         wells = place_wells([spec], self.cloud, tensor, THICKNESS, "consistent")
         system = resim.PressureSystem(self.cloud, "consistent",
                                       Dirichlet(self.fixed, np.where(self.fixed, self.exact, 0.0)))
-        result = solve_pressure_step(system, tensor / VISCOSITY, np.full(n, 1.0 / VISCOSITY),
-                                     wells, self.cloud.volumes * THICKNESS, np.zeros(n), "direct")
+        terms = PressureTerms.plain(system, tensor, np.full(n, 1.0 / VISCOSITY))
+        result = solve_pressure_step(terms, wells, self.cloud.volumes * THICKNESS, np.zeros(n),
+                                     "direct")
         return wells[0], result
 
     @property
@@ -154,8 +156,9 @@ class Box:
         fixed = self.cloud.boundary_mask
         system = resim.PressureSystem(self.cloud, "consistent",
                                       Dirichlet(fixed, np.where(fixed, boundary_pressure, 0.0)))
-        return solve_pressure_step(system, self.tensor / VISCOSITY, np.full(n, 1 / VISCOSITY),
-                                   wells, self.cloud.volumes * THICKNESS, np.zeros(n), "direct")
+        terms = PressureTerms.plain(system, self.tensor, np.full(n, 1 / VISCOSITY))
+        return solve_pressure_step(terms, wells, self.cloud.volumes * THICKNESS, np.zeros(n),
+                                   "direct")
 
 
 CENTRE = np.array([100.0, 100.0])

@@ -1,0 +1,50 @@
+"""Compressibility: slightly compressible rock and fluids, an accumulation term in time.
+
+With phi(p) = phi0 (1 + c_r (p - p_ref)) and rho_a(p) = rho_a0 (1 + c_a (p - p_ref)),
+the phase balances to first order in c are
+
+    phi dS_w/dt + phi S_w (c_r + c_w) dp/dt + div u_w = q_w,
+    phi c_t dp/dt + div u = q,     c_t = c_r + S_w c_w + (1 - S_w) c_o
+
+(the second is their sum). Each pressure update solves the pressure equation by
+backward Euler over the coming interval, (phi c_t / dt)(p - p_n) + (pressure
+operator) = q, which adds phi c_t / dt to the diagonal and makes a closed
+reservoir solvable; the transport carries the water expansion term at the
+interval's constant dp/dt. A closed reservoir produced at a constant rate Q then
+declines linearly, dp_avg/dt = -Q / (c_t PV), and a well in a large reservoir
+follows the line-source (Theis) solution while it is infinite acting.
+"""
+
+import numpy as np
+
+
+class Compressibility:
+    """The compressibility effect of a scene's [compressibility] section (arrays (N,))."""
+
+    name = "compressibility"
+    terms = ("pressure:accumulation", "transport:expansion")
+
+    def __init__(self, spec, context):
+        self.rock, self.water, self.oil = spec.rock, spec.water, spec.oil
+        self.reference_pressure = spec.reference_pressure
+        self.porosity = context.porosity
+
+    def total_compressibility(self, saturation):
+        """c_t (N,) [1/Pa] at water saturation (N,)."""
+        return self.rock + saturation * self.water + (1.0 - saturation) * self.oil
+
+    def accumulation(self, saturation, dt):
+        """phi c_t / dt (N,) [1/(Pa s)]: the diagonal added per unit bulk volume."""
+        return self.porosity * self.total_compressibility(saturation) / dt
+
+    def water_expansion(self, pore_volume, pressure_rate):
+        """PV (c_r + c_w) dp/dt (N,) [m^3/s]: the water term -(that) S_w of PV dS_w/dt."""
+        return pore_volume * (self.rock + self.water) * pressure_rate
+
+    def total_expansion(self, pore_volume, saturation, pressure_rate):
+        """PV c_t dp/dt (N,) [m^3/s]: volume the particle takes up by compression."""
+        return pore_volume * self.total_compressibility(saturation) * pressure_rate
+
+    def check_interval(self, dt):
+        if not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"compressibility: the pressure step must be a positive time; got {dt}")
