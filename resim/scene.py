@@ -195,11 +195,30 @@ class Numerics:
 
 
 @dataclass
+class InitialZone:
+    """A box lower (d,) .. upper (d,) [m] whose particles start at water_saturation [1]."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    water_saturation: float
+
+
+@dataclass
 class Initial:
-    """Initial water saturation [1] (uniform) and reference pressure [Pa]."""
+    """Initial water saturation [1] (uniform, then overridden by ``zones`` in order) and
+    initial pressure [Pa]."""
 
     water_saturation: float
     pressure: float = DEFAULT_INITIAL_PRESSURE
+    zones: list = field(default_factory=list)
+
+    def saturation_at(self, points):
+        """(N,) initial water saturation at particle points (N, d) [m]."""
+        saturation = np.full(points.shape[0], float(self.water_saturation))
+        for zone in self.zones:
+            inside = np.all((points >= zone.lower) & (points <= zone.upper), axis=1)
+            saturation[inside] = zone.water_saturation
+        return saturation
 
 
 @dataclass
@@ -269,7 +288,8 @@ def read_case(data, model, path=None, text=""):
     relperm = read_relperm(read_table(data, "relperm", ""))
     wells = read_wells(read_tables(data, "wells", ""), model)
     boundary = read_boundary(read_tables(data, "boundary", ""), model)
-    check_drive(wells, boundary, compressible=COMPRESSIBILITY in effects)
+    check_drive(wells, boundary, compressible=COMPRESSIBILITY in effects,
+                self_driven=GRAVITY in effects or CAPILLARITY in effects)
     numerics_table = read_table(data, "numerics", "", default={})
     particles = read_particles(read_table(data, "particles", ""))
     check_particles(model, particles)
@@ -286,7 +306,7 @@ def read_case(data, model, path=None, text=""):
         schedule=read_schedule(read_table(data, "schedule", "")),
         particles=particles,
         numerics=read_numerics(numerics_table, effects=effects),
-        initial=read_initial(read_table(data, "initial", "", default={}), relperm),
+        initial=read_initial(read_table(data, "initial", "", default={}), relperm, model),
         effects=effects,
     )
 
@@ -434,10 +454,13 @@ def read_boundary(tables, model, where="boundary"):
     return conditions
 
 
-def check_drive(wells, boundary, compressible=False):
+def check_drive(wells, boundary, compressible=False, self_driven=False):
     """Raise ValueError unless something drives the flow and, with no pressure fixed, rates
-    balance (a compressible reservoir may be produced or filled without balance)."""
+    balance (a compressible reservoir may be produced or filled without balance; gravity or
+    capillarity drive a closed reservoir on their own)."""
     if compressible:
+        return
+    if self_driven and not wells and not boundary:
         return
     if not wells and not boundary:
         raise ValueError("wells: the scene has no [[wells]] and no [[boundary]] entries, so "
@@ -535,19 +558,42 @@ def read_numerics(table, where="numerics", effects=None):
     return numerics
 
 
-def read_initial(table, relperm, where="initial"):
-    """:class:`Initial` of the [initial] table; water saturation defaults to swc."""
-    check_keys(table, where, {"water_saturation", "pressure"})
+def read_initial(table, relperm, model=None, where="initial"):
+    """:class:`Initial` of the [initial] table; water saturation defaults to swc.
+
+    ``[[initial.zones]]`` (lower, upper, water_saturation) set boxes of the model to
+    another saturation, e.g. water above oil for a gravity overturn.
+    """
+    check_keys(table, where, {"water_saturation", "pressure", "zones"})
     initial = Initial(
         water_saturation=read_quantity(table, "water_saturation", "dimensionless", where,
                                        default=relperm.swc),
         pressure=read_quantity(table, "pressure", "pressure", where,
                                default=DEFAULT_INITIAL_PRESSURE),
+        zones=[read_zone(zone, relperm, model, f"{where}.zones[{k}]")
+               for k, zone in enumerate(read_tables(table, "zones", where))],
     )
     check_range(initial.water_saturation, f"{where}.water_saturation", relperm.swc,
                 1.0 - relperm.sor)
     check_range(initial.pressure, f"{where}.pressure", 0.0, lower_open=True)
     return initial
+
+
+def read_zone(table, relperm, model, where):
+    """:class:`InitialZone` of one [[initial.zones]] table."""
+    check_keys(table, where, {"lower", "upper", "water_saturation"},
+               required=("lower", "upper", "water_saturation"))
+    dimension = None if model is None else model.geometry.dimension
+    lengths = None if dimension is None else (dimension,)
+    zone = InitialZone(read_quantities(table, "lower", "length", where, lengths=lengths),
+                       read_quantities(table, "upper", "length", where, lengths=lengths),
+                       read_quantity(table, "water_saturation", "dimensionless", where))
+    if np.any(zone.upper < zone.lower):
+        raise ValueError(f"{where}: upper {zone.upper.tolist()} m lies below lower "
+                         f"{zone.lower.tolist()} m in some coordinate; give lower <= upper")
+    check_range(zone.water_saturation, f"{where}.water_saturation", relperm.swc,
+                1.0 - relperm.sor)
+    return zone
 
 
 def _model_path(data, path):

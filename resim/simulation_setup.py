@@ -93,10 +93,11 @@ def build_setup(case):
     system = PressureSystem(cloud, case.numerics.scheme, dirichlet, flux)
     wells = place_wells(case.wells, cloud, rock.permeability, thickness, system.scheme.name)
     mu_w, mu_o = case.fluid.water.viscosity, case.fluid.oil.viscosity
-    initial = np.full(cloud.n_particles, float(case.initial.water_saturation))
+    initial = case.initial.saturation_at(cloud.points)
     check_range(float(case.initial.water_saturation), "initial.water_saturation", relperm.swc,
                 1.0 - relperm.sor)
-    check_drive(case.wells, case.boundary, compressible="compressibility" in case.effects)
+    check_drive(case.wells, case.boundary, compressible="compressibility" in case.effects,
+                self_driven="gravity" in case.effects or "capillarity" in case.effects)
     _check_effects(case, cloud)
     effects = build_effects(case.effects, _effect_context(cloud, rock, relperm, mu_w, mu_o))
     setup = SimulationSetup(
