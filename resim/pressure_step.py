@@ -95,7 +95,7 @@ def solve_pressure_step(terms, wells, bulk_volumes, source, solver, dependence=N
     shut_now = set()
     for _ in range(MAX_CONTROL_ITERATIONS):
         reduced, rhs = problem.linear_system(None)
-        unknowns, info = _solve(solver, reduced, rhs)
+        unknowns, info = _solve_from(solver, reduced, rhs, terms)
         solves += 1
         iterations += info.iterations
         if dependence is not None:
@@ -114,6 +114,20 @@ def solve_pressure_step(terms, wells, bulk_volumes, source, solver, dependence=N
                                       nonlinear, factor)
     raise RuntimeError(f"well controls did not settle in {MAX_CONTROL_ITERATIONS} solves: "
                        + ", ".join(f"{w.name}={w.control}" for w in wells))
+
+
+def _solve_from(solver, matrix, rhs, terms):
+    """Solve for the departure from ``terms.reference`` when there is one (round-off exact
+    for a state at rest, :class:`resim.pressure_terms.PressureTerms`)."""
+    if terms.reference is None:
+        return _solve(solver, matrix, rhs)
+    system, reference = terms.system, terms.reference
+    start = reference[system.free]
+    if matrix.shape[0] > system.free.size:     # bordered by the zero-mean datum
+        volumes = system.cloud.volumes
+        start = np.append(start - volumes @ reference / volumes.sum(), 0.0)
+    departure, info = _solve(solver, matrix, rhs - matrix @ start)
+    return start + departure, info
 
 
 def _solve(solver, matrix, rhs):

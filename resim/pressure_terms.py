@@ -41,6 +41,12 @@ class PressureTerms:
 
     saturation, lam_w, lam_o: (N,) [-], [1/(Pa s)]; old_pressure (N,) [Pa] and dt [s]:
     the backward-Euler step of a compressible run (None otherwise).
+
+    ``reference`` (N,) [Pa] or None: a pressure close to the solution that the linear
+    solve starts from (it solves for p - reference): the mobility-weighted hydrostatic
+    shift in phase form, the old pressure of a compressible step. A state at rest then
+    has a zero right-hand side and comes out exact to round-off, whatever the condition
+    number of the system.
     """
 
     def __init__(self, setup, saturation, lam_w, lam_o, old_pressure=None, dt=None):
@@ -56,10 +62,14 @@ class PressureTerms:
             self.mobilities, self.shifts = [self.total_mobility], [None]
         self.accumulation = None
         self.accumulation_source = np.zeros(n)
+        self.reference = None
         compressibility = setup.effects.compressibility
         if compressibility is not None:
             self.accumulation = compressibility.accumulation(saturation, dt)
             self.accumulation_source = self.accumulation * old_pressure
+            self.reference = old_pressure
+        if setup.effects.phase_form:
+            self.reference = (lam_w * self.shifts[0] + lam_o * self.shifts[1]) / self.total_mobility
 
     @classmethod
     def plain(cls, system, permeability, total_mobility):
@@ -69,6 +79,7 @@ class PressureTerms:
         terms.total_mobility = np.asarray(total_mobility, dtype=float)
         terms.mobilities, terms.shifts = [terms.total_mobility], [None]
         terms.accumulation, terms.accumulation_source = None, np.zeros(terms.total_mobility.size)
+        terms.reference = None
         return terms
 
     def assemble(self, factor=None):
