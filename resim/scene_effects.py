@@ -13,7 +13,8 @@ effect                      section                 parameters
 ``"capillarity"``           ``[capillarity]``       model = "brooks-corey" (entry_pressure,
                                                     pore_size_index), "van-genuchten"
                                                     (alpha, n) or "table" (sw, pc);
-                                                    max_pressure (the cap)
+                                                    max_pressure (the cap); leverett
+                                                    (J-function scaling by sqrt(phi/k))
 ``"compressibility"``       ``[compressibility]``   rock, water, oil [1/Pa];
                                                     reference_pressure [Pa]
 ``"pressure-dependence"``   ``[pressure_dependence]`` permeability_coefficient c_k and/or
@@ -30,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .units import (check_keys, check_range, read_choice, read_quantities, read_quantity,
-                    read_table, to_si)
+from .units import (check_keys, check_range, read_choice, read_flag, read_quantities,
+                    read_quantity, read_table, to_si)
 
 GRAVITY, CAPILLARITY, COMPRESSIBILITY, PRESSURE_DEPENDENCE = (
     "gravity", "capillarity", "compressibility", "pressure-dependence")
@@ -195,6 +196,10 @@ CAPILLARY_KEYS = {
                        "max_pressure": "pressure"}, ("alpha", "n")),
     "table": ({"sw": "dimensionless", "pc": "pressure"}, ("sw", "pc")),
 }
+LEVERETT_KEYS = {"reference_permeability": "permeability", "reference_porosity": "dimensionless"}
+"""Optional keys of every model: with ``leverett = true`` the curve is that of rock with the
+reference permeability and porosity (default: their geometric means over the particles),
+scaled elsewhere by sqrt(k_ref phi / (k phi_ref)) (Leverett J-function)."""
 """Model -> (key -> dimension, required keys). van Genuchten's alpha is in 1/Pa."""
 
 
@@ -202,8 +207,16 @@ def read_capillarity(table, where=CAPILLARITY):
     """:class:`CapillaritySpec` of the [capillarity] section (curve checked when built)."""
     model = read_choice(table, "model", CAPILLARY_MODELS, where)
     dimensions, required = CAPILLARY_KEYS[model]
-    check_keys(table, where, {"model", *dimensions}, required=required)
-    parameters = {}
+    check_keys(table, where, {"model", "leverett", *dimensions, *LEVERETT_KEYS}, required=required)
+    leverett = read_flag(table, "leverett", where, default=False)
+    for key in LEVERETT_KEYS:
+        if key in table and not leverett:
+            raise ValueError(f"{where}.{key}: only used with leverett = true; add it or remove "
+                             f"{key}")
+    parameters = {"leverett": leverett}
+    for key, dimension in LEVERETT_KEYS.items():
+        if key in table:
+            parameters[key] = read_quantity(table, key, dimension, where)
     for key, dimension in dimensions.items():
         if key not in table:
             continue

@@ -133,7 +133,8 @@ def _effect_context(cloud, rock, relperm, mu_w, mu_o):
     slope = max(float(np.abs(relperm.water_derivative(grid)).max()) / mu_w,
                 float(np.abs(relperm.oil_derivative(grid)).max()) / mu_o)
     return SimpleNamespace(
-        cloud=cloud, porosity=rock.porosity, relperm=relperm, max_mobility_slope=slope,
+        cloud=cloud, porosity=rock.porosity, permeability=rock.permeability, relperm=relperm,
+        max_mobility_slope=slope,
         water_mobility=lambda s: relperm.water(s) / mu_w,
         oil_mobility=lambda s: relperm.oil(s) / mu_o)
 

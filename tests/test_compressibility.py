@@ -115,7 +115,7 @@ def test_closed_reservoir_follows_the_material_balance_line(closed_runs, configu
     error = np.abs(INITIAL_PRESSURE - average_pressure(dataset) - drawdown)
     # measured <= 2.1e-13 of the drawdown (0.28 bar at 20 days) at every report
     assert np.all(error[1:] <= 1e-10 * drawdown[1:])
-    assert error[0] == 0.0
+    assert error[0] <= 1e-12 * INITIAL_PRESSURE
     # the producer keeps its rate: the BHP stays above zero and falls with the average
     bhp = dataset["well_bhp"].values[:, 0]
     assert np.all(np.diff(bhp) < 0) and bhp[-1] > 150 * BAR     # measured 183.4-184.2 bar

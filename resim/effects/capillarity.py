@@ -26,6 +26,8 @@ class Capillarity:
 
     def __init__(self, spec, context):
         self.curve = build_curve(spec, context.relperm)
+        self.scale = leverett_scale(spec.parameters, context) if spec.parameters.get("leverett") \
+            else 1.0
         self.max_mobility_slope = context.max_mobility_slope
         lowest, highest = context.relperm.swc, 1.0 - context.relperm.sor
         self.diffusion_table = cp.capillary_diffusion_table(
@@ -33,22 +35,36 @@ class Capillarity:
 
     def potential_shifts(self, saturation):
         """(p_c(S) (N,), 0): Phi_w = p - p_c, Phi_o = p."""
-        return self.curve.pressure(saturation), 0.0
+        return self.scale * self.curve.pressure(saturation), 0.0
 
     def step_rates(self, context):
         """(N,) [1/s]: the diffusion limit of the module docstring at context.saturation."""
         pairs, saturation = context.pairs, context.saturation
-        diffusion = cp.lookup(self.diffusion_table, saturation)
-        pc = self.curve.pressure(saturation)
+        diffusion = self.scale * cp.lookup(self.diffusion_table, saturation)
+        pc = self.scale * self.curve.pressure(saturation)
         weight = pairs.transmissibility * (
             np.maximum(diffusion[pairs.rows], diffusion[pairs.cols])
             + self.max_mobility_slope * np.abs(pc[pairs.rows] - pc[pairs.cols]))
         return pairs.per_particle_sum(weight) / context.pore_volume
 
 
+def leverett_scale(parameters, context):
+    """(N,) sqrt(k_ref phi / (k phi_ref)): the J-function scaling of each particle's curve.
+
+    k is the isotropic equivalent tr(K)/d; the references default to the geometric means.
+    """
+    permeability = np.trace(context.permeability, axis1=1, axis2=2) / context.cloud.dimension
+    porosity = np.broadcast_to(context.porosity, permeability.shape)
+    k_ref = parameters.get("reference_permeability", float(np.exp(np.log(permeability).mean())))
+    phi_ref = parameters.get("reference_porosity", float(np.exp(np.log(porosity).mean())))
+    return np.sqrt(k_ref * porosity / (permeability * phi_ref))
+
+
 def build_curve(spec, relperm):
     """The capillary pressure curve of a [capillarity] spec, normalised by the relperm end points."""
     parameters, where = spec.parameters, "capillarity"
+    parameters = {key: value for key, value in parameters.items() if key not in
+                  ("leverett", "reference_permeability", "reference_porosity")}
     try:
         if spec.model == "brooks-corey":
             return cp.BrooksCorey(parameters["entry_pressure"], parameters["pore_size_index"],
