@@ -30,6 +30,10 @@ from .pressure_terms import PressureTerms
 from .transport import advance, cfl_rates, implicit_set, transport_operator
 from .wells import BHP, INJECTOR
 
+MAX_UPWIND_SOLVES = 4
+"""Phase form: pressure solves per update until the upwind particles of the phase
+operators agree with the potentials of the solution (the last one is kept)."""
+
 ADVECTION = "advection"
 """Name of the CFL limit of the total-flux advection (the effects' limits carry their names)."""
 
@@ -111,23 +115,52 @@ def initial_state(setup):
     return state
 
 
-def pressure_update(setup, state):
-    """Solve pressure at the state's saturation and build the transport operator."""
+@dataclass
+class PressureSolution:
+    """One solved pressure update: the step result, balanced well rates (W,) [m^3/s], the
+    relative correction they needed, and for a compressible step its length [s] and
+    dp/dt (N,) [Pa/s] (else None)."""
+
+    result: object
+    rates: np.ndarray
+    correction: float
+    length: float | None = None
+    pressure_rate: np.ndarray | None = None
+
+
+def solve_pressure(setup, state):
+    """:class:`PressureSolution` at the state's saturation (and pressure, if compressible)."""
     effects = setup.effects
     lam_w, lam_o = setup.mobilities(state.saturation)
     length = _pressure_step_length(setup, state) if effects.compressibility else None
-    terms = PressureTerms(setup, state.saturation, lam_w, lam_o, state.pressure, length)
     source = np.zeros(setup.cloud.n_particles)
-    result = solve_pressure_step(terms, setup.wells, setup.bulk_volume, source,
-                                 setup.pressure_solver, effects.pressure_dependence)
-    if not np.all(np.isfinite(result.pressure)):
-        raise FloatingPointError("the pressure solution is not finite")
-    pressure_rate = None
+    directions = state.pressure
+    for _ in range(MAX_UPWIND_SOLVES):
+        terms = PressureTerms(setup, state.saturation, lam_w, lam_o, state.pressure, length,
+                              previous_pressure=directions)
+        result = solve_pressure_step(terms, setup.wells, setup.bulk_volume, source,
+                                     setup.pressure_solver, effects.pressure_dependence)
+        if not np.all(np.isfinite(result.pressure)):
+            raise FloatingPointError("the pressure solution is not finite")
+        if not terms.phase_form or terms.same_upwinding(result.pressure):
+            break
+        state.pressure_solves += result.solves
+        directions = result.pressure
+    state.pressure_solves += result.solves
+    state.nonlinear_iterations += result.nonlinear_iterations
+    state.step_nonlinear_iterations = result.nonlinear_iterations
     if effects.compressibility is not None:
         pressure_rate, correction = _conserve_mass(setup, terms, result, state.pressure, length)
-        rates = result.well_rates
-    else:
-        rates, correction = _balanced_rates(setup, result.well_rates)
+        return PressureSolution(result, result.well_rates, correction, length, pressure_rate)
+    rates, correction = _balanced_rates(setup, result.well_rates)
+    return PressureSolution(result, rates, correction)
+
+
+def pressure_update(setup, state):
+    """Solve pressure at the state's saturation and build the transport operator."""
+    effects = setup.effects
+    solution = solve_pressure(setup, state)
+    result, rates, pressure_rate = solution.result, solution.rates, solution.pressure_rate
     fraction = setup.fractional_flow(state.saturation)
     water_source, total_source, outflow = _external_terms(setup, rates, fraction)
     net_outflow = total_source - outflow
@@ -141,17 +174,57 @@ def pressure_update(setup, state):
     water_source, total_source, outflow = _outlet_terms(setup, fluxes, water_source,
                                                         total_source, outflow)
     interval = _interval(setup, state, result, fluxes, (water_source, total_source, outflow),
-                         water_expansion, rates, correction)
+                         water_expansion, rates, solution.correction)
     if pressure_rate is not None:
-        interval.end_time = state.time + length
+        interval.end_time = state.time + solution.length
         interval.start_pressure = state.pressure.copy()
         interval.pressure_rate = pressure_rate
     else:
         state.pressure = result.pressure
-    state.pressure_solves += result.solves
-    state.nonlinear_iterations += result.nonlinear_iterations
-    state.step_nonlinear_iterations = result.nonlinear_iterations
     return interval
+
+
+@dataclass
+class PressureReport:
+    """What a report of the pressure-only mode knows (no transport operator)."""
+
+    pressure: np.ndarray
+    well_rates: np.ndarray
+    well_bhp: np.ndarray
+    balance_correction: float
+    operator: object = None
+    limiting_effect: str = "report"
+
+
+def run_pressure_only(setup, state, on_report):
+    """Mode "pressure": pressure solves only, no fluxes and no transport.
+
+    Incompressible: one solve at the initial saturation, one report. Compressible: the
+    pressure diffuses by backward-Euler steps of ``numerics.pressure_interval`` (cut at the
+    report times) from the initial pressure, reported at t = 0 and every report time.
+    """
+    if setup.effects.compressibility is None:
+        solution = solve_pressure(setup, state)
+        state.pressure = solution.result.pressure
+        on_report(state, _pressure_report(solution))
+        return state
+    solution = None
+    at_wells = np.array([state.pressure[w.particle] for w in setup.wells])
+    on_report(state, PressureReport(state.pressure, np.zeros(len(setup.wells)), at_wells, 0.0))
+    end, every = setup.case.schedule.end, setup.case.schedule.report_every
+    while state.time < end * (1 - 1e-12):
+        solution = solve_pressure(setup, state)
+        state.time = min(state.time + solution.length, end)
+        state.pressure = solution.result.pressure
+        at_report = abs(state.time / every - np.rint(state.time / every)) < 1e-9
+        if at_report or state.time >= end * (1 - 1e-12):
+            on_report(state, _pressure_report(solution))
+    return state
+
+
+def _pressure_report(solution):
+    result = solution.result
+    return PressureReport(result.pressure, solution.rates, result.well_bhp, solution.correction)
 
 
 def _interval(setup, state, result, fluxes, external, water_expansion, rates, correction):
@@ -319,7 +392,7 @@ def transport(setup, state, interval, target_time, timers):
         limited = name if dt >= stable * (1 - 1e-12) else \
             ("max_step" if dt >= max_step * (1 - 1e-12) else "report")
         state.limit_counts[limited] = state.limit_counts.get(limited, 0) + 1
-        _accumulate(setup, state, interval, fraction, dt)
+        _accumulate(setup, state, interval, fraction, dt, _expanded_at(interval, state, saturation))
         state.saturation = saturation
         state.time = state.time + dt if target_time - state.time > dt else target_time
         state.steps += 1
@@ -355,15 +428,26 @@ def _advance(setup, interval, saturation, fraction, dt):
     return advance_phases(interval.operator, saturation, lam_w, lam_o, psi, fraction, dt)
 
 
-def _accumulate(setup, state, interval, fraction, dt):
-    """Cumulative volumes over one sub-step dt [s]."""
+def _expanded_at(interval, state, new_saturation):
+    """The saturations the expansion term of a sub-step used: the old one, the new one at
+    the implicit particles (None when incompressible)."""
+    if interval.operator.expansion is None:
+        return None
+    used = state.saturation.copy()
+    used[interval.implicit] = new_saturation[interval.implicit]
+    return used
+
+
+def _accumulate(setup, state, interval, fraction, dt, expanded=None):
+    """Cumulative volumes over one sub-step dt [s]; expanded (N,): the saturations of the
+    expansion term (compressible runs)."""
     operator = interval.operator
     state.water_injected += dt * interval.injection_rate
     produced = operator.external_outflow * fraction
     state.water_produced += dt * produced.sum()
     state.oil_produced += dt * (operator.external_outflow * (1.0 - fraction)).sum()
     if operator.expansion is not None:
-        state.water_released -= dt * float(operator.expansion @ state.saturation)
+        state.water_released -= dt * float(operator.expansion @ expanded)
     for k, (well, rate) in enumerate(zip(setup.wells, interval.well_rates)):
         if rate < 0:
             state.well_cumulative_water[k] += -rate * fraction[well.particle] * dt

@@ -6,13 +6,19 @@ Phase form (gravity and/or capillarity): with the phase potentials
 Phi_a = p - shift_a (shift_w = p_c + rho_w g.x, shift_o = rho_o g.x) the total
 flux is the sum of the phase fluxes, so the equation is::
 
-    [S(lambda_w K) + S(lambda_o K)] p = q + S(lambda_w K) shift_w + S(lambda_o K) shift_o
+    [S_w + S_o] p = q + S_w shift_w + S_o shift_o,
 
-Every phase operator annihilates constants, so a state at rest (each mobile phase at
+S_a the operator S(K) of the permeability with every pair transmissibility times the
+phase mobility of the pair's upwind particle (phase-potential upwinding, directions
+from the previous pressure; the diagonal keeps the rows summing to zero). Upwinding,
+not a mean, is what lets a sharp water front pass (a harmonic mean of 0 and lambda
+would block it) and keeps a phase immobile where it is at residual saturation. Every
+phase operator annihilates constants, so a state at rest (each mobile phase at
 constant potential: a hydrostatic column, a segregated column, capillary-gravity
-equilibrium) solves it to round-off. An immobile phase (lambda_a = 0) gets the
-relative floor :data:`PHASE_FLOOR` so the pair means stay finite; its operator then
-contributes 1e-30 of the other's. Compressibility adds ``phi c_t / dt`` to the
+equilibrium) solves it to round-off. A pair through which neither phase can flow (the
+interface of a fully segregated column) keeps :data:`PAIR_FLOOR` of its mean
+mobility, so the pressure stays determined. The phase form needs a scheme in
+transmissibility form (``consistent``). Compressibility adds ``phi c_t / dt`` to the
 diagonal and ``phi c_t / dt p_n`` to the source; pressure dependence multiplies
 every mobility by ``factor(p)`` (:mod:`resim.effects.pressure_dependence`).
 Sources are per unit bulk volume [1/s], S in [1/(Pa s)].
@@ -20,10 +26,11 @@ Sources are per unit bulk volume [1/s], S in [1/(Pa s)].
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-PHASE_FLOOR = 1e-30
-"""Floor of a phase mobility relative to the largest total mobility (phase form only)."""
+PAIR_FLOOR = 1e-15
+"""Fraction of the mean phase mobility a pair keeps when its upwind particle has none."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,7 +47,9 @@ class PressureTerms:
     """Operator pieces of one pressure update (see module docstring).
 
     saturation, lam_w, lam_o: (N,) [-], [1/(Pa s)]; old_pressure (N,) [Pa] and dt [s]:
-    the backward-Euler step of a compressible run (None otherwise).
+    the backward-Euler step of a compressible run (None otherwise); previous_pressure
+    (N,) [Pa]: the last solution, whose phase potentials choose the upwind particles of
+    the phase form (None: the hydrostatic reference below).
 
     ``reference`` (N,) [Pa] or None: a pressure close to the solution that the linear
     solve starts from (it solves for p - reference): the mobility-weighted hydrostatic
@@ -49,15 +58,21 @@ class PressureTerms:
     number of the system.
     """
 
-    def __init__(self, setup, saturation, lam_w, lam_o, old_pressure=None, dt=None):
+    def __init__(self, setup, saturation, lam_w, lam_o, old_pressure=None, dt=None,
+                 previous_pressure=None):
         self.system, self.permeability = setup.system, setup.permeability
         self.total_mobility = lam_w + lam_o
         n = saturation.size
-        if setup.effects.phase_form:
-            floor = PHASE_FLOOR * float(self.total_mobility.max())
-            self.mobilities = [np.maximum(lam_w, floor), np.maximum(lam_o, floor)]
+        self.phase_form = setup.effects.phase_form
+        if self.phase_form:
+            self.mobilities = [lam_w, lam_o]
             shifts = setup.effects.potential_shifts(saturation)
             self.shifts = [np.broadcast_to(np.asarray(s, dtype=float), (n,)) for s in shifts]
+            hydrostatic = (lam_w * self.shifts[0] + lam_o * self.shifts[1]) / self.total_mobility
+            directions = hydrostatic if previous_pressure is None else previous_pressure
+            self.pair_mobilities = [
+                upwind_pair_mobilities(self.system.scheme, directions - shift, mobility)
+                for shift, mobility in zip(self.shifts, self.mobilities)]
         else:
             self.mobilities, self.shifts = [self.total_mobility], [None]
         self.accumulation = None
@@ -68,8 +83,15 @@ class PressureTerms:
             self.accumulation = compressibility.accumulation(saturation, dt)
             self.accumulation_source = self.accumulation * old_pressure
             self.reference = old_pressure
-        if setup.effects.phase_form:
-            self.reference = (lam_w * self.shifts[0] + lam_o * self.shifts[1]) / self.total_mobility
+        if self.phase_form:
+            self.reference = hydrostatic
+
+    def same_upwinding(self, pressure):
+        """True if the pressure (N,) [Pa] picks the upwind particles this operator used."""
+        return all(np.array_equal(pair, upwind_pair_mobilities(self.system.scheme,
+                                                               pressure - shift, mobility))
+                   for pair, shift, mobility in zip(self.pair_mobilities, self.shifts,
+                                                    self.mobilities))
 
     @classmethod
     def plain(cls, system, permeability, total_mobility):
@@ -78,14 +100,21 @@ class PressureTerms:
         terms.system, terms.permeability = system, permeability
         terms.total_mobility = np.asarray(total_mobility, dtype=float)
         terms.mobilities, terms.shifts = [terms.total_mobility], [None]
+        terms.phase_form = False
         terms.accumulation, terms.accumulation_source = None, np.zeros(terms.total_mobility.size)
         terms.reference = None
         return terms
 
     def assemble(self, factor=None):
         """:class:`AssembledPressure` at the mobility factor (N,) (None: 1)."""
-        datas = [self.system.fill_data(self.permeability * self._scaled(mobility, factor))
-                 for mobility in self.mobilities]
+        if self.phase_form:
+            permeability = self.permeability if factor is None else \
+                self.permeability * factor[:, None, None]
+            base = self.system.fill_data(permeability)
+            datas = [scaled_pairs(self.system.scheme, base, pair) for pair in self.pair_mobilities]
+        else:
+            datas = [self.system.fill_data(self.permeability * self._scaled(mobility, factor))
+                     for mobility in self.mobilities]
         total = datas[0] if len(datas) == 1 else sum(datas)
         matrix = self.system.matrix_from(total)
         source = self.accumulation_source.copy()
@@ -101,3 +130,51 @@ class PressureTerms:
     def _scaled(mobility, factor):
         scaled = mobility if factor is None else mobility * factor
         return scaled[:, None, None]
+
+
+def upwind_pair_mobilities(scheme, potential, mobility):
+    """(nnz,) mobility [1/(Pa s)] of every off-diagonal slot I -> J of the scheme's pattern:
+    that of the particle with the higher potential (N,) [Pa], plus PAIR_FLOOR times the
+    pair mean; equal potentials take the mean."""
+    out = np.zeros(scheme.nnz)
+    _upwind_slots(scheme.indptr, scheme.indices, potential, mobility, PAIR_FLOOR, out)
+    return out
+
+
+def scaled_pairs(scheme, data, pair_mobility):
+    """Values (nnz,) of S with every off-diagonal entry times its pair mobility and the
+    diagonal minus the sum of the row's off-diagonal entries (rows sum to zero)."""
+    out = np.empty_like(data)
+    _scale_rows(scheme.indptr, scheme.indices, data, pair_mobility, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _upwind_slots(indptr, indices, potential, mobility, floor, out):
+    for i in range(indptr.shape[0] - 1):
+        for slot in range(indptr[i], indptr[i + 1]):
+            j = indices[slot]
+            if j == i:
+                continue
+            mean = 0.5 * (mobility[i] + mobility[j])
+            if potential[i] > potential[j]:
+                out[slot] = mobility[i] + floor * mean
+            elif potential[j] > potential[i]:
+                out[slot] = mobility[j] + floor * mean
+            else:
+                out[slot] = mean
+
+
+@numba.njit(cache=True)
+def _scale_rows(indptr, indices, data, pair_mobility, out):
+    for i in range(indptr.shape[0] - 1):
+        diagonal_slot = -1
+        total = 0.0
+        for slot in range(indptr[i], indptr[i + 1]):
+            if indices[slot] == i:
+                diagonal_slot = slot
+            else:
+                out[slot] = data[slot] * pair_mobility[slot]
+                total += out[slot]
+        if diagonal_slot >= 0:
+            out[diagonal_slot] = -total

@@ -39,6 +39,9 @@ WELL_TYPES = (INJECTOR, PRODUCER)
 FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 FACE_TYPES = ("rate", "pressure")
 RELPERM_MODELS = ("corey", "table")
+TWO_PHASE, PRESSURE_MODE = "two-phase", "pressure"
+MODES = (TWO_PHASE, PRESSURE_MODE)
+"""``mode``: a two-phase IMPES run (default), or pressure solves only (no transport)."""
 
 DEFAULT_WELL_RADIUS = 0.1
 """[m]"""
@@ -242,6 +245,7 @@ class Case:
     numerics: Numerics
     initial: Initial
     effects: EffectSpecs = field(default_factory=lambda: EffectSpecs([]))
+    mode: str = TWO_PHASE
 
     @property
     def pressure_dependence(self):
@@ -254,9 +258,10 @@ class Case:
         return cloud, self.model.rock(cloud)
 
 
-TOP_LEVEL_KEYS = {"model", "description", "effects", "relperm", "fluid", "wells", "boundary",
+TOP_LEVEL_KEYS = {"model", "description", "mode", "effects", "relperm", "fluid", "wells",
+                  "boundary",
                   "schedule", "particles", "numerics", "initial", *SECTIONS}
-REQUIRED_TOP_LEVEL_KEYS = ("model", "relperm", "fluid", "schedule", "particles")
+REQUIRED_TOP_LEVEL_KEYS = ("model", "relperm", "fluid", "particles")
 
 
 def load_case(path):
@@ -285,6 +290,7 @@ def read_case(data, model, path=None, text=""):
     """The :class:`Case` of a parsed scene (dict) on a loaded :class:`ReservoirModel`."""
     check_keys(data, "", TOP_LEVEL_KEYS, required=REQUIRED_TOP_LEVEL_KEYS)
     effects = read_effects(data)
+    mode = read_choice(data, "mode", MODES, "", default=TWO_PHASE)
     relperm = read_relperm(read_table(data, "relperm", ""))
     wells = read_wells(read_tables(data, "wells", ""), model)
     boundary = read_boundary(read_tables(data, "boundary", ""), model)
@@ -303,11 +309,12 @@ def read_case(data, model, path=None, text=""):
         fluid=read_fluid(read_table(data, "fluid", "")),
         wells=wells,
         boundary=boundary,
-        schedule=read_schedule(read_table(data, "schedule", "")),
+        schedule=read_mode_schedule(data, mode, effects),
         particles=particles,
         numerics=read_numerics(numerics_table, effects=effects),
         initial=read_initial(read_table(data, "initial", "", default={}), relperm, model),
         effects=effects,
+        mode=mode,
     )
 
 
@@ -475,6 +482,24 @@ def check_drive(wells, boundary, compressible=False, self_driven=False):
         raise ValueError(f"wells: no well or face fixes a pressure, so the incompressible flow needs "
                          f"injection = production; got {injected:g} m^3/s in and {produced:g} m^3/s "
                          "out. Give a well 'bhp' or a [[boundary]] of type 'pressure'")
+
+
+def read_mode_schedule(data, mode, effects):
+    """The [schedule] of the mode: required for two-phase runs; a pressure-only scene has
+    none (one solve) unless it is compressible (then in time: end and report_every)."""
+    if mode == TWO_PHASE or "schedule" in data or COMPRESSIBILITY in effects:
+        if mode == TWO_PHASE and "schedule" not in data:
+            raise ValueError("schedule: a two-phase scene needs a [schedule] (end or end_pvi, "
+                             "report_every or report_every_pvi)")
+        if "schedule" not in data:
+            raise ValueError("schedule: a compressible pressure-only scene needs a [schedule] "
+                             "with end and report_every (times)")
+        schedule = read_schedule(read_table(data, "schedule", ""))
+        if mode == PRESSURE_MODE and (schedule.end is None or schedule.report_every is None):
+            raise ValueError("schedule: a pressure-only scene has no injected pore volumes; "
+                             "give end and report_every as times")
+        return schedule
+    return Schedule()
 
 
 def read_schedule(table, where="schedule"):

@@ -55,7 +55,8 @@ class RunSummary:
                 f"{self.pressure_seconds:.2f} + transport {self.transport_seconds:.2f} + output "
                 f"{self.output_seconds:.2f} s; max |water balance| = "
                 f"{self.max_balance_relative:.2e} of the pore volume; {self.failures} retried steps; "
-                f"largest well-rate imbalance of the meshless operator absorbed by the BHP wells "
+                f"largest volume correction (the meshless operator's rate imbalance absorbed by "
+                f"the BHP wells, or the pressure-level shift of a closed compressible reservoir) "
                 f"{self.max_rate_imbalance:.2e}")
 
 
@@ -87,6 +88,9 @@ def _run_to_file(case, path, restart, progress):
     started = clock.perf_counter()
     setup = build_setup(case)
     timers = impes.Timers()
+    if restart and case.mode == "pressure":
+        raise ValueError("restart: a pressure-only scene has no time series to continue; run it "
+                         "again instead")
     if restart:
         state, writer = _resume(setup, path)
     else:
@@ -95,13 +99,18 @@ def _run_to_file(case, path, restart, progress):
                                   _global_attributes(case, setup), _static_arrays(setup),
                                   overwrite=True)
     recorder = _Recorder(setup, writer, timers)
-    bar = _progress_bar(setup, state) if progress else None
-    try:
-        state = impes.run_intervals(setup, state, recorder, timers,
-                                    progress=None if bar is None else bar.update_to)
-    finally:
-        if bar is not None:
-            bar.close()
+    if case.mode == "pressure":
+        start = clock.perf_counter()
+        state = impes.run_pressure_only(setup, state, recorder)
+        timers.pressure = clock.perf_counter() - start - timers.output
+    else:
+        bar = _progress_bar(setup, state) if progress else None
+        try:
+            state = impes.run_intervals(setup, state, recorder, timers,
+                                        progress=None if bar is None else bar.update_to)
+        finally:
+            if bar is not None:
+                bar.close()
     summary = RunSummary(state.steps, state.pressure_solves, state.reports, timers.pressure,
                          timers.transport, timers.output, clock.perf_counter() - started,
                          recorder.max_balance, len(timers.failures), recorder.max_imbalance,
@@ -135,7 +144,8 @@ def report_record(setup, state, interval, oil_in_place):
     """The output record (dict of arrays) at a report time."""
     fraction = setup.fractional_flow(state.saturation)
     water_rate, oil_rate, cut = _well_phase_rates(setup, interval.well_rates, fraction)
-    outflow = interval.operator.external_outflow
+    outflow = interval.operator.external_outflow if interval.operator is not None else \
+        _well_outflow(setup, interval.well_rates)
     field_water = float(outflow @ fraction)
     field_oil = float(outflow @ (1.0 - fraction))
     balance = impes.water_balance(setup, state)
@@ -165,6 +175,15 @@ def report_record(setup, state, interval, oil_in_place):
         "water_released": state.water_released,
         "limiting_effect": STEP_LIMITS.get(interval.limiting_effect, 0),
     }
+
+
+def _well_outflow(setup, rates):
+    """(N,) total leaving through the producing wells [m^3/s] (pressure-only mode)."""
+    outflow = np.zeros(setup.cloud.n_particles)
+    for well, rate in zip(setup.wells, rates):
+        if rate < 0:
+            outflow[well.particle] -= rate
+    return outflow
 
 
 def _well_phase_rates(setup, rates, fraction):
@@ -198,6 +217,7 @@ def _global_attributes(case, setup):
         "scene_path": str(case.path),
         "resim_version": __version__,
         "scheme": setup.system.scheme.name,
+        "mode": case.mode,
         "smoothing_ratio": float(setup.cloud.smoothing_ratio),
         "effects": ",".join(setup.effects.names),
         "terms": ",".join(setup.effects.terms),

@@ -99,14 +99,15 @@ def build_setup(case):
     check_drive(case.wells, case.boundary, compressible="compressibility" in case.effects,
                 self_driven="gravity" in case.effects or "capillarity" in case.effects)
     _check_effects(case, cloud)
-    effects = build_effects(case.effects, _effect_context(cloud, rock, relperm, mu_w, mu_o))
+    effects = build_effects(case.effects, _effect_context(cloud, rock, relperm, mu_w, mu_o),
+                            case.mode)
     setup = SimulationSetup(
         case, cloud, rock.permeability, bulk, rock.porosity * bulk, relperm, mu_w, mu_o, wells,
         system, inflow, float(case.initial.water_saturation),
         float(rp.max_fractional_flow_derivative(relperm, mu_w, mu_o)), initial,
         fractional_flow_table(lambda s: rp.fractional_flow(relperm, s, mu_w, mu_o),
                               relperm.swc, 1.0 - relperm.sor), effects)
-    if effects.phase_form:
+    if effects.phase_form and case.mode != "pressure":
         setup.pairs = pair_list(system.full_matrix(rock.permeability), bulk)
     if effects.compressibility is not None:
         setup.initial_pressure = np.full(cloud.n_particles, float(case.initial.pressure))
@@ -122,7 +123,13 @@ def _check_effects(case, cloud):
         raise ValueError("numerics.pressure_interval: the compressibility effect needs the time "
                          "step of its pressure equation; give pressure_interval, e.g. '1 day'")
     if ("gravity" in case.effects or "capillarity" in case.effects) and \
-            case.numerics.transport != "explicit":
+            case.numerics.scheme not in ("default", "consistent"):
+        raise ValueError(f"numerics.scheme: gravity and capillarity need a scheme in "
+                         f"transmissibility form for their phase operators; "
+                         f"{case.numerics.scheme!r} has gradient boundary rows. Use 'consistent' "
+                         "(the default)")
+    if ("gravity" in case.effects or "capillarity" in case.effects) and \
+            case.numerics.transport != "explicit" and case.mode != "pressure":
         raise ValueError("numerics.transport: gravity and capillarity need the explicit "
                          "phase-potential upwind transport; set transport = 'explicit'")
 

@@ -148,9 +148,11 @@ def _implicit_update(implicit, operator, saturation, fractional_flow, dt, table)
     values = np.empty(implicit.size)
     expansion = operator.expansion if operator.expansion is not None else \
         np.zeros(saturation.size)
+    # compression may take S_w past the end points (connate water expands): search [0, 1]
+    low, high = (0.0, 1.0) if operator.expansion is not None else (table[0][0], table[0][-1])
     implicit_sweeps(implicit, inflow.indptr, inflow.indices, inflow.data, saturation,
                     fractional_flow, operator.outflow, operator.water_source,
-                    operator.pore_volume, dt, table[0], table[1], values, expansion)
+                    operator.pore_volume, dt, table[0], table[1], values, expansion, low, high)
     return values
 
 
@@ -169,11 +171,12 @@ def _table_value(s, table_s, table_f):
 
 @numba.njit(cache=True)
 def implicit_sweeps(implicit, indptr, indices, data, saturation, fraction, outflow,
-                    water_source, pore_volume, dt, table_s, table_f, values, expansion):
+                    water_source, pore_volume, dt, table_s, table_f, values, expansion,
+                    lowest, highest):
     """Backward-Euler saturations of the implicit particles (into values, and f into fraction).
 
     Solves PV (S - S_old)/dt + outflow f(S) + expansion S = water_source + sum_J inflow_IJ f_J
-    by bisection for each implicit particle, sweeping in the given order until
+    by bisection on [lowest, highest] for each implicit particle, sweeping in the given order until
     no value changes by more than 1e-15.
     """
     for sweep in range(50):
@@ -183,7 +186,7 @@ def implicit_sweeps(implicit, indptr, indices, data, saturation, fraction, outfl
             entering = water_source[i]
             for slot in range(indptr[i], indptr[i + 1]):
                 entering += data[slot] * fraction[indices[slot]]
-            low, high = table_s[0], table_s[table_s.shape[0] - 1]
+            low, high = lowest, highest
             scale = pore_volume[i] / dt
             for _ in range(60):
                 middle = 0.5 * (low + high)

@@ -58,15 +58,20 @@ def test_shipped_case_runs_a_few_steps(path):
     assert summary.steps > 0 and dataset.sizes["time"] >= 2
     assert np.all(np.diff(dataset["time"].values) > 0)
     saturation = dataset["water_saturation"].values
-    assert saturation.min() >= case.relperm.swc - 1e-10
-    assert saturation.max() <= 1.0 - case.relperm.sor + 1e-10
+    compressible = "compressibility" in case.effects
+    low, high = (0.0, 1.0) if compressible else (case.relperm.swc, 1.0 - case.relperm.sor)
+    assert saturation.min() >= low - 1e-10 and saturation.max() <= high + 1e-10
     assert np.all(np.isfinite(dataset["pressure"].values))
     assert np.abs(dataset["water_volume_balance_relative"].values).max() <= 1e-8
     if case.schedule.end_pvi is not None:
         assert float(dataset["pvi"].values[-1]) == pytest.approx(case.schedule.end_pvi, rel=1e-10)
-    # water went in somewhere
-    assert float(dataset["pvi"].values[-1]) > 0
-    assert saturation[-1].max() > case.initial.water_saturation
+    injects = any(w.is_injector for w in case.wells) or any(b.type == "rate" for b in case.boundary)
+    if injects:                            # water went in somewhere
+        assert float(dataset["pvi"].values[-1]) > 0
+        assert saturation[-1].max() > case.initial.water_saturation
+    else:                                  # something moved: gravity, capillarity or depletion
+        assert np.ptp(dataset["pressure"].values[-1] - dataset["pressure"].values[0]) > 0 or \
+            np.abs(saturation[-1] - saturation[0]).max() > 1e-6
 
 
 # ---------------------------------------------------------------------------- piston-like sweep

@@ -113,7 +113,7 @@ def test_closed_reservoir_follows_the_material_balance_line(closed_runs, configu
     assert summary.failures == 0
     drawdown = CLOSED_RATE / DAY * time / (total_compressibility * pore_volume)
     error = np.abs(INITIAL_PRESSURE - average_pressure(dataset) - drawdown)
-    # measured <= 2.1e-13 of the drawdown (0.28 bar at 20 days) at every report
+    # measured <= 3.0e-13 of the drawdown (1.8-2.5 bar at 20 days) at every report
     assert np.all(error[1:] <= 1e-10 * drawdown[1:])
     assert error[0] <= 1e-12 * INITIAL_PRESSURE
     # the producer keeps its rate: the BHP stays above zero and falls with the average
@@ -129,22 +129,14 @@ def test_closed_reservoir_oil_only_stays_single_phase(closed_runs):
     assert np.all(dataset["water_volume_balance_relative"].values == 0.0)
 
 
-def test_closed_reservoir_water_balance_explicit_transport(closed_runs):
-    dataset, _ = closed_runs["rock-water-oil", "explicit"]
-    # the water expands by S_w (c_r + c_w) dp: measured |balance| <= 2.7e-18 of the PV
-    # (water released 200 m^3 in 20 days, 1e-3 of the PV)
+@pytest.mark.parametrize("transport", ["explicit", "local-implicit"])
+def test_closed_reservoir_water_balance(closed_runs, transport):
+    dataset, _ = closed_runs["rock-water-oil", transport]
+    # the water expands by S_w (c_r + c_w) dp (200 m^3 released in 20 days, 4e-4 of the PV):
+    # measured |balance| <= 2.3e-18 (explicit), 5.3e-18 (local-implicit) of the PV; the
+    # implicit particles' expansion is booked at their new saturation (1.45e-8 when it was not)
     assert np.abs(dataset["water_volume_balance_relative"].values).max() <= 1e-12
     assert dataset["water_released"].values[-1] > 100.0
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "resim/impes.py _accumulate books the water released at the sub-step's start saturation "
-    "for every particle (operator.expansion @ state.saturation), but the local-implicit "
-    "particles (transport.implicit_sweeps) apply it at their new saturation; measured "
-    "|balance| 1.45e-8 of the PV here"))
-def test_closed_reservoir_water_balance_local_implicit_transport(closed_runs):
-    dataset, _ = closed_runs["rock-water-oil", "local-implicit"]
-    assert np.abs(dataset["water_volume_balance_relative"].values).max() <= 1e-12
 
 
 # ---------------------------------------------------------------------------- Theis
@@ -270,19 +262,12 @@ def test_compressibility_contrast_waterflood_runs(contrast_runs, transport):
     assert np.all(dataset["well_control"].values[:, 0] == 0)
 
 
-def test_compressibility_contrast_water_balance_explicit_transport(contrast_runs):
-    dataset, _ = contrast_runs["explicit"]
-    # measured 1.3e-15 of the PV
-    assert np.abs(dataset["water_volume_balance_relative"].values).max() <= 1e-10
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "local-implicit transport of a compressible run: (1) resim/impes.py _accumulate books the "
-    "expansion at the old saturation where the implicit particles use the new one; (2) "
-    "transport.implicit_sweeps brackets S in [S_wc, 1 - S_or] although compression takes S_w "
-    "below S_wc; measured |balance| 2.8e-6 of the PV (5.7e-7 with (1) fixed, 1.2e-16 with both)"))
-def test_compressibility_contrast_water_balance_local_implicit_transport(contrast_runs):
-    dataset, _ = contrast_runs["local-implicit"]
+@pytest.mark.parametrize("transport", ["explicit", "local-implicit"])
+def test_compressibility_contrast_water_balance(contrast_runs, transport):
+    dataset, _ = contrast_runs[transport]
+    # measured 1.3e-15 (explicit) and 1.2e-16 (local-implicit) of the PV; the local implicit
+    # step must book its expansion at the new saturation and search S_w in [0, 1] (below
+    # S_wc when the connate water is compressed): 2.8e-6 when it did neither
     assert np.abs(dataset["water_volume_balance_relative"].values).max() <= 1e-10
 
 

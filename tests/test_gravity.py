@@ -65,9 +65,10 @@ def test_a_segregated_column_stays_at_rest():
     # is at rest in its own potential and immobile in the other's zone
     zones = [{"lower": [0, 0], "upper": [20, 15], "water_saturation": 0.9}]
     setup, interval, before, state = interval_and_transport(rest_case(jitter=0.25, zones=zones))
-    # measured 9.5e-14
-    assert np.abs(interval.operator.total_flux).max() <= 1e-12 * buoyancy_scale(setup, before)
-    assert np.array_equal(state.saturation, before)
+    # measured 4.8e-16 and 2.6e-15: the interface pairs keep 1e-15 of their mean mobility
+    # (PAIR_FLOOR) so that the two zones' pressures stay coupled
+    assert np.abs(interval.operator.total_flux).max() <= 1e-14 * buoyancy_scale(setup, before)
+    assert np.abs(state.saturation - before).max() <= 1e-13
 
 
 def overturn(days=600.0):

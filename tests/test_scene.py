@@ -42,9 +42,10 @@ def test_every_shipped_case_loads_and_builds(path):
     assert cloud.volumes.sum() * rock.thickness == pytest.approx(box_volume, rel=1e-9)
     for well in case.wells:
         assert case.model.geometry.contains(well.position)
-    assert case.wells or case.boundary
+    assert case.wells or case.boundary or {"gravity", "capillarity"} & set(case.effects.names)
     assert case.text == path.read_text() and case.path == path
-    assert case.effects.names == []
+    for name in case.effects.names:      # every named effect has its parameters
+        assert getattr(case.effects, name.replace("-", "_")) is not None
     assert 1e-4 < case.fluid.water.viscosity < 1e-1 and 1e-4 < case.fluid.oil.viscosity < 1e-1
 
 
@@ -166,7 +167,8 @@ def test_unknown_keys_suggest_the_nearest_valid_key(quarter):
     (("fluid", "oil"), "fluid.oil: missing required key"),
     (("fluid", "water", "viscosity"), "fluid.water.viscosity: missing required key"),
     (("particles", "spacing"), "particles.spacing: missing required key"),
-    (("schedule",), "schedule: missing required key"),
+    (("schedule",), "schedule: a two-phase scene needs a [schedule] (end or end_pvi, "
+                    "report_every or report_every_pvi)"),
     (("wells", 0, "type"), "wells[0].type: missing required key"),
 ])
 def test_missing_required_keys_are_named(quarter, keys, message):
@@ -306,8 +308,8 @@ def test_load_case_errors_name_the_file_and_key(tmp_path):
     scene.write_text(text.replace('rate = "200 m3/day"', 'rate = "200 m3/dya"'))
     with pytest.raises(ValueError, match=r"scene\.toml: wells\[0\]\.rate: '200 m3/dya' is not a valid quantity"):
         load_case(scene)
-    scene.write_text(text.replace('model = "', 'modle = "'))
-    with pytest.raises(ValueError, match=r"scene\.toml: modle: unknown key \(did you mean 'model'\?\)"):
+    scene.write_text(text.replace('model = "', 'modell = "'))
+    with pytest.raises(ValueError, match=r"scene\.toml: modell: unknown key \(did you mean 'model'\?\)"):
         load_case(scene)
     scene.write_text(text.replace(f'"{model}"', '"missing.toml"'))
     with pytest.raises(ValueError, match=r"scene\.toml: model: file 'missing\.toml' not found"):

@@ -35,9 +35,10 @@ BASE_TERMS = ("pressure:darcy", "transport:upwind")
 class ActiveEffects:
     """The effects a scene calls for, built in the scene's order (see module docstring)."""
 
-    def __init__(self, effects):
+    def __init__(self, effects, mode="two-phase"):
         self.effects = list(effects)
         self.by_name = {effect.name: effect for effect in self.effects}
+        self.mode = mode
 
     @property
     def names(self):
@@ -45,8 +46,11 @@ class ActiveEffects:
 
     @property
     def terms(self):
-        """Every term that was built, base terms first."""
-        return [*BASE_TERMS, *(term for effect in self.effects for term in effect.terms)]
+        """Every term that was built, base terms first (no transport term in pressure mode)."""
+        terms = [*BASE_TERMS, *(term for effect in self.effects for term in effect.terms)]
+        if self.mode == "pressure":
+            return [term for term in terms if not term.startswith("transport:")]
+        return terms
 
     @property
     def gravity(self):
@@ -83,7 +87,7 @@ class ActiveEffects:
         return [effect for effect in self.effects if hasattr(effect, "step_rates")]
 
 
-def build_effects(specs, context):
+def build_effects(specs, context, mode="two-phase"):
     """:class:`ActiveEffects` of the scene's :class:`resim.scene_effects.EffectSpecs`.
 
     context: what the effects are built on (cloud, rock, relperm, viscosities), see
@@ -103,7 +107,7 @@ def build_effects(specs, context):
         elif name == PRESSURE_DEPENDENCE:
             from .pressure_dependence import PressureDependentMobility
             built.append(PressureDependentMobility(specs.pressure_dependence))
-    return ActiveEffects(built)
+    return ActiveEffects(built, mode)
 
 
 __all__ = ["ActiveEffects", "build_effects", "BASE_TERMS", "EFFECT_NAMES"]
