@@ -15,8 +15,9 @@ absolute seconds are upper bounds. The first run of the process is a warm-up (nu
 =================  =============================================  ======================
 effect             base scene                                     "without"
 =================  =============================================  ======================
-gravity            cases/cross_section_waterflood.toml            capillarity only
-capillarity        cases/cross_section_waterflood.toml            gravity only
+gravity            cases/cross_section_waterflood.toml, gravity   no effects (explicit transport)
+capillarity        cases/cross_section_waterflood.toml, capill.   no effects (explicit transport)
+both               cases/cross_section_waterflood.toml as shipped no effects (explicit transport)
 compressibility    cases/quarter_five_spot.toml + compressibility incompressible
                    (c_r 5e-10, c_w 4e-10, c_o 1.5e-9 1/Pa, 10 d)
 pressure-dep.      cases/stress_sensitive.toml (Picard, Newton)   no pressure dependence
@@ -57,11 +58,14 @@ def with_effect(case, name, spec):
 
 def pairs(quick):
     """(effect, label, case factory) of every run, in order."""
-    def cross_section(effect_removed=None):
+    def cross_section(*kept):
         case = load_case(CASES / "cross_section_waterflood.toml")
         if quick:
             case.particles.spacing = 6.0
-        return without(case, effect_removed) if effect_removed else case
+        for name in ("gravity", "capillarity"):
+            if name not in kept:
+                without(case, name)
+        return case
 
     def compressible(on):
         case = load_case(CASES / "quarter_five_spot.toml")
@@ -83,10 +87,12 @@ def pairs(quick):
         return case
 
     return [
-        ("gravity", "without", lambda: cross_section("gravity")),
-        ("gravity", "with", lambda: cross_section()),
-        ("capillarity", "without", lambda: cross_section("capillarity")),
-        ("capillarity", "with", lambda: cross_section()),
+        ("gravity", "without", lambda: cross_section()),
+        ("gravity", "with", lambda: cross_section("gravity")),
+        ("capillarity", "without", lambda: cross_section()),
+        ("capillarity", "with", lambda: cross_section("capillarity")),
+        ("gravity + capillarity", "without", lambda: cross_section()),
+        ("gravity + capillarity", "with", lambda: cross_section("gravity", "capillarity")),
         ("compressibility", "without", lambda: compressible(False)),
         ("compressibility", "with", lambda: compressible(True)),
         ("pressure-dependence", "without", lambda: stress()),

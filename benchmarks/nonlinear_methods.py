@@ -16,7 +16,7 @@ compile or cache load, solver imports) that is not counted, and prints:
 
 Usage::
 
-    python benchmarks/nonlinear_methods.py                 # the shipped case (15 m, ~1.5 min)
+    python benchmarks/nonlinear_methods.py                 # the shipped case (15 m, ~30 s)
     python benchmarks/nonlinear_methods.py --spacing 30    # coarser cloud (~10 s)
     python benchmarks/nonlinear_methods.py --end-pvi 0.2 --repeat 3
 

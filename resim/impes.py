@@ -31,8 +31,13 @@ from .transport import advance, cfl_rates, implicit_set, transport_operator
 from .wells import BHP, INJECTOR
 
 MAX_UPWIND_SOLVES = 4
-"""Phase form: pressure solves per update until the upwind particles of the phase
-operators agree with the potentials of the solution (the last one is kept)."""
+"""Phase form, first pressure update (no previous pressure): solves until the upwind
+particles of the phase operators agree with the potentials of the solution. Later
+updates take the directions of the previous solution (lagged, one solve)."""
+
+CORRECTION_SPREAD = 1e-9
+"""Share of the largest pressure change given to every particle by the volume correction of a
+closed compressible reservoir (see _conserve_mass)."""
 
 ADVECTION = "advection"
 """Name of the CFL limit of the total-flux advection (the effects' limits carry their names)."""
@@ -128,8 +133,12 @@ class PressureSolution:
     pressure_rate: np.ndarray | None = None
 
 
-def solve_pressure(setup, state):
-    """:class:`PressureSolution` at the state's saturation (and pressure, if compressible)."""
+def solve_pressure(setup, state, consistent=False):
+    """:class:`PressureSolution` at the state's saturation (and pressure, if compressible).
+
+    consistent: in phase form, iterate the upwind directions until the solution agrees
+    with them (always at the first update); otherwise they are those of the last solution.
+    """
     effects = setup.effects
     lam_w, lam_o = setup.mobilities(state.saturation)
     length = _pressure_step_length(setup, state) if effects.compressibility else None
@@ -142,7 +151,8 @@ def solve_pressure(setup, state):
                                      setup.pressure_solver, effects.pressure_dependence)
         if not np.all(np.isfinite(result.pressure)):
             raise FloatingPointError("the pressure solution is not finite")
-        if not terms.phase_form or terms.same_upwinding(result.pressure):
+        if not terms.phase_form or (state.pressure is not None and not consistent) or \
+                terms.same_upwinding(result.pressure):
             break
         state.pressure_solves += result.solves
         directions = result.pressure
@@ -156,10 +166,14 @@ def solve_pressure(setup, state):
     return PressureSolution(result, rates, correction)
 
 
-def pressure_update(setup, state):
-    """Solve pressure at the state's saturation and build the transport operator."""
+def pressure_update(setup, state, consistent=False):
+    """Solve pressure at the state's saturation and build the transport operator.
+
+    consistent: self-consistent upwind directions of the phase form (at report times, so
+    that a restart from a report reproduces the continuous run).
+    """
     effects = setup.effects
-    solution = solve_pressure(setup, state)
+    solution = solve_pressure(setup, state, consistent)
     result, rates, pressure_rate = solution.result, solution.rates, solution.pressure_rate
     fraction = setup.fractional_flow(state.saturation)
     water_source, total_source, outflow = _external_terms(setup, rates, fraction)
@@ -204,7 +218,7 @@ def run_pressure_only(setup, state, on_report):
     report times) from the initial pressure, reported at t = 0 and every report time.
     """
     if setup.effects.compressibility is None:
-        solution = solve_pressure(setup, state)
+        solution = solve_pressure(setup, state, consistent=True)
         state.pressure = solution.result.pressure
         on_report(state, _pressure_report(solution))
         return state
@@ -291,27 +305,29 @@ def _pressure_step_length(setup, state):
 
 
 def _conserve_mass(setup, terms, result, old_pressure, length):
-    """(dp/dt (N,) [Pa/s], relative correction): shift the pressure level so the volume taken
-    up by compression equals the net inflow exactly.
+    """(dp/dt (N,) [Pa/s], relative correction): correct the pressure change so the volume
+    taken up by compression equals the net inflow exactly.
 
     The meshless operator is not a flux form, so sum_I V_I (S p)_I is not exactly zero and
     the solved pressure gains or loses a little volume. Without a prescribed pressure the
-    level is shifted uniformly by delta (rates of BHP wells follow), which makes the
-    reservoir's volume balance exact and leaves every pressure difference unchanged.
+    change is corrected by delta_I = eps w_I, w_I = |dp_I| + CORRECTION_SPREAD max|dp|: the
+    correction goes where the pressure moves (a far corner that has not felt the well yet
+    is left alone) and eps is fixed by the exact balance, BHP well rates following.
     """
     if setup.fixed_pressure.any():
         return (result.pressure - old_pressure) / length, 0.0
     capacity = setup.bulk_volume * terms.accumulation     # [m^3/(Pa s)]
     mobility = terms.total_mobility if result.factor is None else \
         terms.total_mobility * result.factor
-    productivity = sum(w.index * mobility[w.particle] for w in setup.wells if w.control == BHP)
+    change = result.pressure - old_pressure
+    weight = np.abs(change) + CORRECTION_SPREAD * np.abs(change).max() + 1e-300
+    bhp_response = sum(w.index * mobility[w.particle] * weight[w.particle]
+                       for w in setup.wells if w.control == BHP)
     inflow = result.well_rates.sum() + setup.face_inflow.sum()
-    imbalance = inflow - capacity @ (result.pressure - old_pressure)
-    delta = imbalance / (capacity.sum() + productivity)
-    result.pressure = result.pressure + delta
+    imbalance = inflow - capacity @ change
+    result.pressure = result.pressure + imbalance / (capacity @ weight + bhp_response) * weight
     result.well_rates, result.well_bhp = well_rates(setup.wells, result.pressure, mobility)
-    scale = max(abs(inflow), float(np.abs(capacity * (result.pressure - old_pressure)).sum()),
-                1e-300)
+    scale = max(abs(inflow), float(np.abs(capacity * change).sum()), 1e-300)
     return (result.pressure - old_pressure) / length, float(abs(imbalance) / scale)
 
 
@@ -497,7 +513,7 @@ def next_target(setup, state, interval):
 def run_intervals(setup, state, on_report, timers, progress=None):
     """Run from ``state`` to the end, calling ``on_report(state, interval)`` at each report."""
     start = clock.perf_counter()
-    interval = pressure_update(setup, state)
+    interval = pressure_update(setup, state, consistent=True)
     timers.pressure += clock.perf_counter() - start
     if state.reports == 0:
         on_report(state, interval)
@@ -514,7 +530,7 @@ def run_intervals(setup, state, on_report, timers, progress=None):
             _interpolate_pressure(state, interval)
             try:
                 start = clock.perf_counter()
-                interval = pressure_update(setup, state)
+                interval = pressure_update(setup, state, consistent=reached)
                 timers.pressure += clock.perf_counter() - start
                 break
             except (LinearSolverError, FloatingPointError, RuntimeError) as error:

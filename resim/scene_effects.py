@@ -15,8 +15,8 @@ effect                      section                 parameters
                                                     (alpha, n) or "table" (sw, pc);
                                                     max_pressure (the cap); leverett
                                                     (J-function scaling by sqrt(phi/k))
-``"compressibility"``       ``[compressibility]``   rock, water, oil [1/Pa];
-                                                    reference_pressure [Pa]
+``"compressibility"``       ``[compressibility]``   rock, water, oil [1/Pa] (the model's
+                                                    porosity is that at the initial pressure)
 ``"pressure-dependence"``   ``[pressure_dependence]`` permeability_coefficient c_k and/or
                                                     viscosity_coefficient c_mu [1/Pa],
                                                     reference_pressure, method
@@ -87,12 +87,13 @@ class CapillaritySpec:
 
 @dataclass
 class CompressibilitySpec:
-    """[compressibility]: rock, water and oil compressibilities [1/Pa] at reference_pressure [Pa]."""
+    """[compressibility]: rock, water and oil compressibilities [1/Pa] (constant; the
+    equations are first order in c (p - p_initial), the model's porosity that at the
+    initial pressure)."""
 
     rock: float
     water: float
     oil: float
-    reference_pressure: float
 
     def total(self, water_saturation):
         """c_t = c_r + S_w c_w + (1 - S_w) c_o (N,) [1/Pa]."""
@@ -238,10 +239,8 @@ def _list(table, key, where):
 def read_compressibility(table, where=COMPRESSIBILITY):
     """:class:`CompressibilitySpec` of the [compressibility] section."""
     keys = ("rock", "water", "oil")
-    check_keys(table, where, {*keys, "reference_pressure"}, required=keys)
-    spec = CompressibilitySpec(*(read_quantity(table, key, "compressibility", where) for key in keys),
-                               read_quantity(table, "reference_pressure", "pressure", where,
-                                             default=to_si("1 atm", "pressure", where)))
+    check_keys(table, where, set(keys), required=keys)
+    spec = CompressibilitySpec(*(read_quantity(table, key, "compressibility", where) for key in keys))
     for key in keys:
         check_range(getattr(spec, key), f"{where}.{key}", 0.0, 1e-6)
     if spec.rock + spec.water + spec.oil <= 0.0:

@@ -242,7 +242,8 @@ def _resume(setup, path):
     state.nonlinear_iterations = int(record["nonlinear_iterations"])
     state.water_released = _finite_or_zero(record.get("water_released"))
     state.water_produced += state.water_released
-    if setup.effects.compressibility is not None:
+    if setup.effects.compressibility is not None or setup.effects.phase_form:
+        # the old pressure of a compressible step; the upwind directions of the phase form
         state.pressure = np.asarray(record["pressure"], dtype=float).copy()
     state.reports = count
     for well, control in zip(setup.wells, np.asarray(record["well_control"]).ravel()):

@@ -99,8 +99,8 @@ def build_setup(case):
     check_drive(case.wells, case.boundary, compressible="compressibility" in case.effects,
                 self_driven="gravity" in case.effects or "capillarity" in case.effects)
     _check_effects(case, cloud)
-    effects = build_effects(case.effects, _effect_context(cloud, rock, relperm, mu_w, mu_o),
-                            case.mode)
+    context = _effect_context(cloud, rock, relperm, mu_w, mu_o) if case.effects.names else None
+    effects = build_effects(case.effects, context, case.mode)
     setup = SimulationSetup(
         case, cloud, rock.permeability, bulk, rock.porosity * bulk, relperm, mu_w, mu_o, wells,
         system, inflow, float(case.initial.water_saturation),

@@ -209,8 +209,8 @@ def test_theis_drawdown_matches_the_line_source(theis_errors):
 def test_theis_error_decreases_with_the_pressure_step(theis_errors):
     errors, _ = theis_errors
     coarse, fine = (errors[step] for step in THEIS_STEPS)
-    # backward Euler in time: measured ratios fine / coarse 0.74 (4 days) and 0.78 (5 days);
-    # below first order (0.5) because the spatial error is part of it
+    # backward Euler in time: measured ratios fine / coarse 0.74 (4 days) and 0.78 (5 days),
+    # above the first-order 0.5 because the spatial error (20 m) is part of it
     for day in THEIS_TIMES:
         assert fine[day] < 0.85 * coarse[day]
 

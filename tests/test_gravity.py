@@ -191,6 +191,12 @@ def test_a_scene_without_gravity_builds_no_gravity_term(monkeypatch):
         raise AssertionError("gravity code ran in a scene without gravity")
 
     monkeypatch.setattr(gravity.Gravity, "__init__", refuse)
+    import resim.pressure_terms as pressure_terms
+    import resim.simulation_setup as simulation_setup
+    for module, name in ((simulation_setup, "_effect_context"), (simulation_setup, "pair_list"),
+                         (impes, "phase_operator"), (impes, "advance_phases"),
+                         (pressure_terms, "upwind_pair_mobilities")):
+        monkeypatch.setattr(module, name, refuse)     # no effect code, no phase form
     data = scene([], "5 m", end="20 day", report="10 day",
                  wells=[{"name": "I", "type": "injector", "position": [0, 0], "rate": "5 m3/day"},
                         {"name": "P", "type": "producer", "position": [50, 50], "bhp": "100 bar"}])
@@ -210,3 +216,24 @@ def test_adding_gravity_adds_exactly_its_terms():
     added = [term for term in heavy.effects.terms if term not in plain.effects.terms]
     assert added == ["pressure:gravity", "transport:buoyancy"]
     assert plain.effects.terms == heavy.effects.terms[:2]
+
+
+def test_a_restart_with_gravity_and_capillarity_continues_like_the_continuous_run(tmp_path):
+    # report-time pressure updates take self-consistent upwind directions, so the restart
+    # solves the same system; measured max |dS| 2.0e-15 at the end
+    from resim.scene import load_case
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "cases" / "cross_section_waterflood.toml"
+
+    def shortened(end_pvi):
+        case = load_case(path)
+        case.particles.spacing, case.schedule.end_pvi = 6.0, end_pvi
+        return case
+
+    continuous = run(shortened(0.2), tmp_path / "full.nc")
+    run(shortened(0.1), tmp_path / "part.nc")
+    restarted = run(shortened(0.2), tmp_path / "part.nc", restart=True)
+    assert restarted.sizes["time"] == continuous.sizes["time"]
+    assert np.abs(restarted["water_saturation"].values[-1]
+                  - continuous["water_saturation"].values[-1]).max() < 1e-12

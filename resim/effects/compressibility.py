@@ -1,7 +1,7 @@
 """Compressibility: slightly compressible rock and fluids, an accumulation term in time.
 
-With phi(p) = phi0 (1 + c_r (p - p_ref)) and rho_a(p) = rho_a0 (1 + c_a (p - p_ref)),
-the phase balances to first order in c are
+With phi(p) = phi0 (1 + c_r (p - p0)) and rho_a(p) = rho_a0 (1 + c_a (p - p0)), phi0 the
+model's porosity at the initial pressure p0, the phase balances to first order in c are
 
     phi dS_w/dt + phi S_w (c_r + c_w) dp/dt + div u_w = q_w,
     phi c_t dp/dt + div u = q,     c_t = c_r + S_w c_w + (1 - S_w) c_o
@@ -26,7 +26,6 @@ class Compressibility:
 
     def __init__(self, spec, context):
         self.rock, self.water, self.oil = spec.rock, spec.water, spec.oil
-        self.reference_pressure = spec.reference_pressure
         self.porosity = context.porosity
 
     def total_compressibility(self, saturation):
