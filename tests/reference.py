@@ -186,8 +186,7 @@ def consistent_matrix(points, volumes, h, tensor, first_moment=None, interface=N
 
     T_IJ = w_IJ phi_I(xi_IJ), w = V_J F_IJ, phi_I a polynomial in xi = x/h without a constant
     term, fixed by sum_J T_IJ xi_IJ h = b_I and 1/2 sum_J T_IJ xi xi^T h^2 = M_IJ
-    (per-pair targets enter linearly; the wall target b_I of a pair is scaled by
-    min(1, tr M_IJ / tr M_I)). S = -(sum_J T_IJ (p_J - p_I)).
+    (per-pair targets enter linearly). S = -(sum_J T_IJ (p_J - p_I)).
     """
     n, d = points.shape
     geometry = dense_geometry(points, volumes, h)
@@ -208,8 +207,6 @@ def consistent_matrix(points, volumes, h, tensor, first_moment=None, interface=N
         Q = (constraints * (w * h * h)[:, None]).T @ basis  # sum_J w h^2 c_J b_J^T
         for k, j in enumerate(js):
             pair = pair_tensor(tensor[i], tensor[j], interface[i], interface[j])
-            share = min(1.0, np.trace(pair) / np.trace(tensor[i]))  # wall term per pair
-            target = np.concatenate([h * first_moment[i] * share,
-                                     [pair[a, b] for a, b in pairs]])
+            target = np.concatenate([h * first_moment[i], [pair[a, b] for a, b in pairs]])
             T[i, j] = w[k] * basis[k] @ np.linalg.solve(Q, target)
     return -difference_matrix(T), T

@@ -119,3 +119,39 @@ def test_viscosity_coefficient_alone_equals_the_opposite_permeability_coefficien
         assert relative_difference(by_viscosity[name].values, by_permeability[name].values) <= 1e-10
     assert np.array_equal(by_viscosity["step_nonlinear_iterations"].values,
                           by_permeability["step_nonlinear_iterations"].values)
+
+
+def linear_flow_error(method, spacing):
+    """Largest |p - p_exact| / (p_left - p_right) of 1D steady stress-sensitive flow."""
+    import sys
+    sys.path.insert(0, str(Path(__file__).parent))
+    from effect_cases import box_model, case_of, scene
+
+    length, c, p0, p_left, p_right = 100.0, 1e-7, 100e5, 200e5, 100e5
+    data = scene(["pressure-dependence"], f"{spacing} m", pressure_dependence={
+        "permeability_coefficient": f"{c} 1/Pa", "reference_pressure": f"{p0} Pa",
+        "method": method},
+        boundary=[{"face": "xmin", "type": "pressure", "pressure": f"{p_left} Pa"},
+                  {"face": "xmax", "type": "pressure", "pressure": f"{p_right} Pa"}])
+    data["mode"] = "pressure"
+    data.pop("schedule")
+    model = box_model([length, 4 * spacing], {"type": "constant", "value": "100 mD"})
+    dataset = resim.run(case_of(model, data))
+    assert int(dataset["step_nonlinear_iterations"].values[0]) > 0
+    x = dataset["x"].values
+    e_left, e_right = np.exp(c * (p_left - p0)), np.exp(c * (p_right - p0))
+    x0, x1 = x.min(), x.max()       # the face particles hold the face pressures
+    exact = p0 + np.log(e_left + (e_right - e_left) * (x - x0) / (x1 - x0)) / c
+    return np.abs(dataset["pressure"].values[0] - exact).max() / (p_left - p_right)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_stress_sensitive_linear_flow_converges_to_the_analytic_profile(method):
+    # 1D steady flow between two pressure faces, k = k0 exp(c (p - p0)) (k varies by e):
+    # the flux -k(p)/mu dp/dx is constant, so exp(c (p - p0)) is linear in x:
+    #   p(x) = p0 + ln(e_L + (e_R - e_L) x / L) / c,  e = exp(c (p_face - p0))
+    errors = [linear_flow_error(method, spacing) for spacing in (4.0, 2.0, 1.0)]
+    rate = np.polyfit(np.log([4.0, 2.0, 1.0]), np.log(errors), 1)[0]
+    # measured: errors 6.2e-5, 1.5e-5, 3.7e-6 (both methods), rate 2.02-2.03
+    assert errors[-1] < 5e-6
+    assert rate == pytest.approx(2.0, abs=0.15)

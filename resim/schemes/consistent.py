@@ -24,9 +24,7 @@ pair tensors differ from M_I at first order and that difference produces the
 first-order term (div M) . grad p. The first-moment target is zero inside, and
 ``b_I = -(A_I/V_I) M_I n_I`` at a prescribed-flux boundary particle, whose row
 then balances the boundary flux ``(A_I/V_I) q_I`` (a no-flow wall is exact for
-every linear field). The wall term of a pair is scaled by min(1, tr M_IJ / tr M_I):
-1 for a uniform M, and zero towards a neighbour through which nothing can flow (an
-immobile phase), so a phase at rest beside a wall stays at rest. Quadratic pressure fields are reproduced to round-off for a
+every linear field). Quadratic pressure fields are reproduced to round-off for a
 constant M on any cloud whose moment matrices are regular; particles whose
 matrix is singular fall back to its pseudo-inverse (``fallback``).
 
@@ -171,13 +169,9 @@ def fill_consistent(points, volumes, offsets, indices, smoothing, moment_inverse
                     value += moment_inverse[i, k, e] * basis[k]
                 eta[e] = value
             tensor_pair_mean(tensor, scales, inverses, interface, i, j, pair)
-            pair_trace = 0.0
-            for a in range(d):
-                pair_trace += pair[a, a]
-            share = min(1.0, pair_trace / scales[i])
             total = 0.0
             for a in range(d):
-                total += eta[a] * smoothing * first_moment[i, a] * share
+                total += eta[a] * smoothing * first_moment[i, a]
             e = d
             for a in range(d):
                 for b in range(a, d):
