@@ -1,11 +1,13 @@
 """The IMPES time stepper: pressure update -> conservative fluxes -> explicit transport.
 
-One *interval* starts with a pressure update at the current saturation (wells
-and their controls, :mod:`resim.pressure_step`), recovers antisymmetric
-balanced pair fluxes (:mod:`resim.flux_recovery`) and then advances the
-saturation by explicit upwind sub-steps (:mod:`resim.transport`) under the CFL
-limit, until the next report time, the end, the pressure interval, or a
-saturation change above the threshold. Report times (in time or in PVI) are
+One *interval* starts with a pressure update at the current saturation (wells,
+controls and the active effects: :mod:`resim.pressure_solution`), recovers
+antisymmetric balanced pair fluxes (:mod:`resim.flux_recovery`) and then advances
+the saturation by explicit upwind sub-steps (:mod:`resim.transport`, or
+phase-potential upwinding with gravity or capillarity: :mod:`resim.phase_transport`)
+under the step limit of every active effect, until the next report time, the end,
+the pressure interval (a compressible step's end), or a saturation change above
+the threshold. Report times (in time or in PVI) are
 hit exactly, and the pressure is always updated at a report time, so a run
 restarted from its output continues exactly like the continuous run.
 
@@ -25,19 +27,9 @@ import numpy as np
 from .flux_recovery import recover_phase_fluxes
 from .linear_solvers import LinearSolverError
 from .phase_transport import advance_phases, phase_operator
-from .pressure_step import solve_pressure_step, well_rates
-from .pressure_terms import PressureTerms
+from .pressure_solution import solve_pressure
 from .transport import advance, cfl_rates, implicit_set, transport_operator
-from .wells import BHP, INJECTOR
-
-MAX_UPWIND_SOLVES = 4
-"""Phase form, first pressure update (no previous pressure): solves until the upwind
-particles of the phase operators agree with the potentials of the solution. Later
-updates take the directions of the previous solution (lagged, one solve)."""
-
-CORRECTION_SPREAD = 1e-9
-"""Share of the largest pressure change given to every particle by the volume correction of a
-closed compressible reservoir (see _conserve_mass)."""
+from .wells import INJECTOR
 
 ADVECTION = "advection"
 """Name of the CFL limit of the total-flux advection (the effects' limits carry their names)."""
@@ -120,52 +112,6 @@ def initial_state(setup):
     return state
 
 
-@dataclass
-class PressureSolution:
-    """One solved pressure update: the step result, balanced well rates (W,) [m^3/s], the
-    relative correction they needed, and for a compressible step its length [s] and
-    dp/dt (N,) [Pa/s] (else None)."""
-
-    result: object
-    rates: np.ndarray
-    correction: float
-    length: float | None = None
-    pressure_rate: np.ndarray | None = None
-
-
-def solve_pressure(setup, state, consistent=False):
-    """:class:`PressureSolution` at the state's saturation (and pressure, if compressible).
-
-    consistent: in phase form, iterate the upwind directions until the solution agrees
-    with them (always at the first update); otherwise they are those of the last solution.
-    """
-    effects = setup.effects
-    lam_w, lam_o = setup.mobilities(state.saturation)
-    length = _pressure_step_length(setup, state) if effects.compressibility else None
-    source = np.zeros(setup.cloud.n_particles)
-    directions = state.pressure
-    for _ in range(MAX_UPWIND_SOLVES):
-        terms = PressureTerms(setup, state.saturation, lam_w, lam_o, state.pressure, length,
-                              previous_pressure=directions)
-        result = solve_pressure_step(terms, setup.wells, setup.bulk_volume, source,
-                                     setup.pressure_solver, effects.pressure_dependence)
-        if not np.all(np.isfinite(result.pressure)):
-            raise FloatingPointError("the pressure solution is not finite")
-        if not terms.phase_form or (state.pressure is not None and not consistent) or \
-                terms.same_upwinding(result.pressure):
-            break
-        state.pressure_solves += result.solves
-        directions = result.pressure
-    state.pressure_solves += result.solves
-    state.nonlinear_iterations += result.nonlinear_iterations
-    state.step_nonlinear_iterations = result.nonlinear_iterations
-    if effects.compressibility is not None:
-        pressure_rate, correction = _conserve_mass(setup, terms, result, state.pressure, length)
-        return PressureSolution(result, result.well_rates, correction, length, pressure_rate)
-    rates, correction = _balanced_rates(setup, result.well_rates)
-    return PressureSolution(result, rates, correction)
-
-
 def pressure_update(setup, state, consistent=False):
     """Solve pressure at the state's saturation and build the transport operator.
 
@@ -196,49 +142,6 @@ def pressure_update(setup, state, consistent=False):
     else:
         state.pressure = result.pressure
     return interval
-
-
-@dataclass
-class PressureReport:
-    """What a report of the pressure-only mode knows (no transport operator)."""
-
-    pressure: np.ndarray
-    well_rates: np.ndarray
-    well_bhp: np.ndarray
-    balance_correction: float
-    operator: object = None
-    limiting_effect: str = "report"
-
-
-def run_pressure_only(setup, state, on_report):
-    """Mode "pressure": pressure solves only, no fluxes and no transport.
-
-    Incompressible: one solve at the initial saturation, one report. Compressible: the
-    pressure diffuses by backward-Euler steps of ``numerics.pressure_interval`` (cut at the
-    report times) from the initial pressure, reported at t = 0 and every report time.
-    """
-    if setup.effects.compressibility is None:
-        solution = solve_pressure(setup, state, consistent=True)
-        state.pressure = solution.result.pressure
-        on_report(state, _pressure_report(solution))
-        return state
-    solution = None
-    at_wells = np.array([state.pressure[w.particle] for w in setup.wells])
-    on_report(state, PressureReport(state.pressure, np.zeros(len(setup.wells)), at_wells, 0.0))
-    end, every = setup.case.schedule.end, setup.case.schedule.report_every
-    while state.time < end * (1 - 1e-12):
-        solution = solve_pressure(setup, state)
-        state.time = min(state.time + solution.length, end)
-        state.pressure = solution.result.pressure
-        at_report = abs(state.time / every - np.rint(state.time / every)) < 1e-9
-        if at_report or state.time >= end * (1 - 1e-12):
-            on_report(state, _pressure_report(solution))
-    return state
-
-
-def _pressure_report(solution):
-    result = solution.result
-    return PressureReport(result.pressure, solution.rates, result.well_bhp, solution.correction)
 
 
 def _interval(setup, state, result, fluxes, external, water_expansion, rates, correction):
@@ -289,60 +192,6 @@ def step_limit(setup, interval, saturation):
         return np.inf, particle, ADVECTION
     name = max(rates, key=lambda key: rates[key][particle])
     return setup.case.numerics.cfl / total[particle], particle, name
-
-
-def _pressure_step_length(setup, state):
-    """Backward-Euler step [s] of a compressible pressure update: the pressure interval,
-    cut at the next report time and the end (reports in PVI stop the transport earlier)."""
-    schedule = setup.case.schedule
-    length = setup.case.numerics.pressure_interval
-    if schedule.report_every:
-        k = np.floor(state.time / schedule.report_every + 1e-9) + 1
-        length = min(length, k * schedule.report_every - state.time)
-    if schedule.end:
-        length = min(length, schedule.end - state.time)
-    return max(length, setup.case.numerics.min_step)
-
-
-def _conserve_mass(setup, terms, result, old_pressure, length):
-    """(dp/dt (N,) [Pa/s], relative correction): correct the pressure change so the volume
-    taken up by compression equals the net inflow exactly.
-
-    The meshless operator is not a flux form, so sum_I V_I (S p)_I is not exactly zero and
-    the solved pressure gains or loses a little volume. Without a prescribed pressure the
-    change is corrected by delta_I = eps w_I, w_I = |dp_I| + CORRECTION_SPREAD max|dp|: the
-    correction goes where the pressure moves (a far corner that has not felt the well yet
-    is left alone) and eps is fixed by the exact balance, BHP well rates following.
-    """
-    if setup.fixed_pressure.any():
-        return (result.pressure - old_pressure) / length, 0.0
-    capacity = setup.bulk_volume * terms.accumulation     # [m^3/(Pa s)]
-    mobility = terms.total_mobility if result.factor is None else \
-        terms.total_mobility * result.factor
-    change = result.pressure - old_pressure
-    weight = np.abs(change) + CORRECTION_SPREAD * np.abs(change).max() + 1e-300
-    bhp_response = sum(w.index * mobility[w.particle] * weight[w.particle]
-                       for w in setup.wells if w.control == BHP)
-    inflow = result.well_rates.sum() + setup.face_inflow.sum()
-    imbalance = inflow - capacity @ change
-    result.pressure = result.pressure + imbalance / (capacity @ weight + bhp_response) * weight
-    result.well_rates, result.well_bhp = well_rates(setup.wells, result.pressure, mobility)
-    scale = max(abs(inflow), float(np.abs(capacity * change).sum()), 1e-300)
-    return (result.pressure - old_pressure) / length, float(abs(imbalance) / scale)
-
-
-def _balanced_rates(setup, rates):
-    """Rates whose sum balances the domain: the BHP wells absorb the discrete imbalance."""
-    if setup.fixed_pressure.any():
-        return rates, 0.0
-    imbalance = rates.sum() + setup.face_inflow.sum()
-    scale = np.abs(rates).sum() + setup.face_inflow.sum()
-    free = np.array([w.control == BHP for w in setup.wells], dtype=bool) & (rates != 0)
-    if not free.any() or scale == 0:
-        return rates, 0.0
-    adjusted = rates.copy()
-    adjusted[free] -= imbalance * np.abs(rates[free]) / np.abs(rates[free]).sum()
-    return adjusted, float(abs(imbalance) / scale)
 
 
 def _external_terms(setup, rates, fraction):

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import __version__
 from . import impes
+from .pressure_mode import run_pressure_only
 from .output import STEP_LIMITS, TimeSeriesWriter, open_results, read_last_state
 from .scene import load_case
 from .simulation_setup import build_setup
@@ -101,7 +102,7 @@ def _run_to_file(case, path, restart, progress):
     recorder = _Recorder(setup, writer, timers)
     if case.mode == "pressure":
         start = clock.perf_counter()
-        state = impes.run_pressure_only(setup, state, recorder)
+        state = run_pressure_only(setup, state, recorder)
         timers.pressure = clock.perf_counter() - start - timers.output
     else:
         bar = _progress_bar(setup, state) if progress else None
