@@ -56,8 +56,10 @@ All methods take scalars or arrays (N,) and return float arrays of the same shap
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numba
 import numpy as np
+
+from .relperm import check_fraction, check_monotone, check_positive
+from .uniform_table import table_lookup  # noqa: F401  (the kernel twin of ``lookup``)
 
 DEFAULT_CAP_FACTOR = 100.0
 """Default ``max_pressure``: this times p_e (Brooks-Corey) or times 1 / alpha (van Genuchten)."""
@@ -68,26 +70,10 @@ TABLE_POINTS = 4097
 
 # ----------------------------------------------------------------------------- validation
 
-def _check_fraction(name, value):
-    """A float in [0, 1]; ValueError naming ``name`` otherwise."""
-    value = float(value)
-    if not (np.isfinite(value) and 0 <= value <= 1):
-        raise ValueError(f"{name} must be in [0, 1]; got {value!r}")
-    return value
-
-
-def _check_positive(name, value):
-    """A finite float > 0; ValueError naming ``name`` otherwise."""
-    value = float(value)
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
-    return value
-
-
 def _check_end_points(curve):
     """Validate and store ``curve.swc``, ``curve.sor`` (fractions with swc + sor < 1)."""
     for name in ("swc", "sor"):
-        object.__setattr__(curve, name, _check_fraction(name, getattr(curve, name)))
+        object.__setattr__(curve, name, check_fraction(name, getattr(curve, name)))
     if not curve.swc + curve.sor < 1:
         raise ValueError(f"swc + sor must be < 1 (a mobile saturation range must remain); "
                          f"got swc={curve.swc!r}, sor={curve.sor!r}, "
@@ -132,8 +118,33 @@ def _slope_active(se, se_cap):
 
 # ----------------------------------------------------------------------------- models
 
+class _CappedCurve:
+    """What the two analytic curves share: the cap at ``max_pressure`` and its saturation.
+
+    A subclass gives ``_formula(se)`` (uncapped p_c at S_e in (0, 1]) and
+    ``_normalised_at(pc)`` (its inverse).
+    """
+
+    @property
+    def cap_normalised_saturation(self):
+        """S_e_cap [-]: the cap holds for S_e <= S_e_cap."""
+        return self._normalised_at(self.max_pressure)
+
+    @property
+    def cap_saturation(self):
+        """Smallest S_w [-] with p_c = ``max_pressure``."""
+        return float(_denormalised(self.cap_normalised_saturation, self.swc, self.sor))
+
+    def pressure(self, sw):
+        """p_c (N,) [Pa] at water saturations ``sw`` (N,)."""
+        se_cap = self.cap_normalised_saturation
+        se = np.clip(_normalised(sw, self.swc, self.sor), se_cap, 1.0)
+        return np.where(se <= se_cap, self.max_pressure,
+                        np.minimum(self._formula(se), self.max_pressure))
+
+
 @dataclass(frozen=True)
-class BrooksCorey:
+class BrooksCorey(_CappedCurve):
     """p_c = min(p_e S_e**(-1 / lambda), max_pressure) [Pa].
 
     ``entry_pressure`` p_e [Pa] > 0, ``pore_size_index`` lambda [-] > 0, ``swc``, ``sor`` [-]
@@ -150,27 +161,14 @@ class BrooksCorey:
 
     def __post_init__(self):
         for name in ("entry_pressure", "pore_size_index"):
-            object.__setattr__(self, name, _check_positive(name, getattr(self, name)))
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
         _check_end_points(self)
         _check_cap(self, DEFAULT_CAP_FACTOR * self.entry_pressure, self.entry_pressure,
                    "entry_pressure")
 
-    @property
-    def cap_normalised_saturation(self):
-        """S_e_cap = (p_e / max_pressure)**lambda [-]: the cap holds for S_e <= S_e_cap."""
-        return self._normalised_at(self.max_pressure)
-
-    @property
-    def cap_saturation(self):
-        """Smallest S_w [-] with p_c = ``max_pressure``."""
-        return float(_denormalised(self.cap_normalised_saturation, self.swc, self.sor))
-
-    def pressure(self, sw):
-        """p_c (N,) [Pa] at water saturations ``sw`` (N,)."""
-        se_cap = self.cap_normalised_saturation
-        se = np.clip(_normalised(sw, self.swc, self.sor), se_cap, 1.0)
-        formula = self.entry_pressure * se ** (-1.0 / self.pore_size_index)
-        return np.where(se <= se_cap, self.max_pressure, np.minimum(formula, self.max_pressure))
+    def _formula(self, se):
+        """p_e S_e**(-1 / lambda) (N,) [Pa]."""
+        return self.entry_pressure * se ** (-1.0 / self.pore_size_index)
 
     def derivative(self, sw):
         """dp_c / dS_w (N,) [Pa] at ``sw`` (N,); right derivative, zero where capped or clipped."""
@@ -194,7 +192,7 @@ class BrooksCorey:
 
 
 @dataclass(frozen=True)
-class VanGenuchten:
+class VanGenuchten(_CappedCurve):
     """p_c = min((1 / alpha) (S_e**(-1 / m) - 1)**(1 / n), max_pressure) [Pa], m = 1 - 1 / n.
 
     ``alpha`` [1/Pa] > 0, ``n`` [-] > 1, ``swc``, ``sor`` [-] in [0, 1] with swc + sor < 1,
@@ -210,7 +208,7 @@ class VanGenuchten:
     name: ClassVar[str] = "van-genuchten"
 
     def __post_init__(self):
-        object.__setattr__(self, "alpha", _check_positive("alpha", self.alpha))
+        object.__setattr__(self, "alpha", check_positive("alpha", self.alpha))
         n = float(self.n)
         if not (np.isfinite(n) and n > 1):
             raise ValueError(f"n (van Genuchten exponent) must be a finite number > 1; got {n!r}")
@@ -223,22 +221,9 @@ class VanGenuchten:
         """m = 1 - 1 / n [-]."""
         return 1.0 - 1.0 / self.n
 
-    @property
-    def cap_normalised_saturation(self):
-        """S_e_cap [-]: the cap holds for S_e <= S_e_cap."""
-        return self._normalised_at(self.max_pressure)
-
-    @property
-    def cap_saturation(self):
-        """Smallest S_w [-] with p_c = ``max_pressure``."""
-        return float(_denormalised(self.cap_normalised_saturation, self.swc, self.sor))
-
-    def pressure(self, sw):
-        """p_c (N,) [Pa] at water saturations ``sw`` (N,)."""
-        se_cap = self.cap_normalised_saturation
-        se = np.clip(_normalised(sw, self.swc, self.sor), se_cap, 1.0)
-        formula = self._excess(se) ** (1.0 / self.n) / self.alpha
-        return np.where(se <= se_cap, self.max_pressure, np.minimum(formula, self.max_pressure))
+    def _formula(self, se):
+        """(1 / alpha) (S_e**(-1/m) - 1)**(1/n) (N,) [Pa]."""
+        return self._excess(se) ** (1.0 / self.n) / self.alpha
 
     def derivative(self, sw):
         """dp_c / dS_w (N,) [Pa] at ``sw`` (N,); right derivative, zero where capped or clipped.
@@ -352,15 +337,8 @@ def _check_table(sw, pc):
     if sw.min() < 0 or sw.max() > 1:
         raise ValueError(f"table column sw must lie in [0, 1]; got values from {sw.min()!r} "
                          f"to {sw.max()!r}")
-    _check_monotone("sw", sw, np.diff(sw) > 0, "strictly increasing")
-    _check_monotone("pc", pc, np.diff(pc) <= 0, "non-increasing (water-wet)")
-
-
-def _check_monotone(name, column, ok, requirement):
-    if not ok.all():
-        i = int(np.flatnonzero(~ok)[0])
-        raise ValueError(f"table column {name} must be {requirement}; entries {i} and {i + 1} "
-                         f"are {column[i]!r} and {column[i + 1]!r}")
+    check_monotone("sw", sw, np.diff(sw) > 0, "strictly increasing")
+    check_monotone("pc", pc, np.diff(pc) <= 0, "non-increasing (water-wet)")
 
 
 # ----------------------------------------------------------------------------- diffusion table
@@ -399,24 +377,6 @@ def _mobility(name, mobility, saturations):
         raise ValueError(f"{name} must return finite values >= 0 [1/(Pa s)]; got values from "
                          f"{values.min()!r} to {values.max()!r}")
     return values
-
-
-@numba.njit(cache=True)
-def table_lookup(s, table_s, table_v):
-    """Value at saturation ``s`` of the table (table_s (K,) uniform, table_v (K,)), clamped.
-
-    Linear interpolation between the grid points; table_v[0] below table_s[0] and
-    table_v[K - 1] above table_s[K - 1]. Scalar in, scalar out.
-    """
-    n = table_s.shape[0]
-    position = (s - table_s[0]) / (table_s[n - 1] - table_s[0]) * (n - 1)
-    if position <= 0.0:
-        return table_v[0]
-    if position >= n - 1:
-        return table_v[n - 1]
-    k = int(position)
-    w = position - k
-    return (1.0 - w) * table_v[k] + w * table_v[k + 1]
 
 
 def lookup(table, saturation):

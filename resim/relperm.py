@@ -52,7 +52,7 @@ _BISECTION_STEPS = 60
 
 # ----------------------------------------------------------------------------- validation
 
-def _check_fraction(name, value, lower_open=False):
+def check_fraction(name, value, lower_open=False):
     """A float in [0, 1] (or (0, 1] when ``lower_open``); ValueError naming ``name`` otherwise."""
     value = float(value)
     low_ok = value > 0 if lower_open else value >= 0
@@ -62,7 +62,7 @@ def _check_fraction(name, value, lower_open=False):
     return value
 
 
-def _check_positive(name, value):
+def check_positive(name, value):
     """A finite float > 0; ValueError naming ``name`` otherwise."""
     value = float(value)
     if not (np.isfinite(value) and value > 0):
@@ -77,8 +77,8 @@ def _check_end_points(swc, sor):
 
 
 def _check_viscosities(mu_w, mu_o):
-    return _check_positive("mu_w (water viscosity, Pa s)", mu_w), \
-        _check_positive("mu_o (oil viscosity, Pa s)", mu_o)
+    return check_positive("mu_w (water viscosity, Pa s)", mu_w), \
+        check_positive("mu_o (oil viscosity, Pa s)", mu_o)
 
 
 def _saturations(sw):
@@ -109,12 +109,12 @@ class CoreyRelPerm:
 
     def __post_init__(self):
         for name in ("swc", "sor"):
-            object.__setattr__(self, name, _check_fraction(name, getattr(self, name)))
+            object.__setattr__(self, name, check_fraction(name, getattr(self, name)))
         for name in ("nw", "no"):
-            object.__setattr__(self, name, _check_positive(name, getattr(self, name)))
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
         for name in ("krw_max", "kro_max"):
             object.__setattr__(self, name,
-                               _check_fraction(name, getattr(self, name), lower_open=True))
+                               check_fraction(name, getattr(self, name), lower_open=True))
         _check_end_points(self.swc, self.sor)
 
     @property
@@ -235,12 +235,12 @@ def _check_table(sw, krw, kro):
     if not sw.size == krw.size == kro.size:
         raise ValueError(f"table columns sw, krw, kro must have equal lengths; got "
                          f"{sw.size}, {krw.size}, {kro.size}")
-    _check_monotone("sw", sw, np.diff(sw) > 0, "strictly increasing")
-    _check_monotone("krw", krw, np.diff(krw) >= 0, "non-decreasing")
-    _check_monotone("kro", kro, np.diff(kro) <= 0, "non-increasing")
+    check_monotone("sw", sw, np.diff(sw) > 0, "strictly increasing")
+    check_monotone("krw", krw, np.diff(krw) >= 0, "non-decreasing")
+    check_monotone("kro", kro, np.diff(kro) <= 0, "non-increasing")
 
 
-def _check_monotone(name, column, ok, requirement):
+def check_monotone(name, column, ok, requirement):
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
         raise ValueError(f"table column {name} must be {requirement}; entries {i} and {i + 1} "

@@ -31,6 +31,8 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from .uniform_table import table_lookup
+
 IMPLICIT_GAIN = 8.0
 """Explicit step gain sought by the local implicit step (see module docstring)."""
 
@@ -157,19 +159,6 @@ def _implicit_update(implicit, operator, saturation, fractional_flow, dt, table)
 
 
 @numba.njit(cache=True)
-def _table_value(s, table_s, table_f):
-    n = table_s.shape[0]
-    position = (s - table_s[0]) / (table_s[n - 1] - table_s[0]) * (n - 1)
-    if position <= 0.0:
-        return table_f[0]
-    if position >= n - 1:
-        return table_f[n - 1]
-    k = int(position)
-    w = position - k
-    return (1.0 - w) * table_f[k] + w * table_f[k + 1]
-
-
-@numba.njit(cache=True)
 def implicit_sweeps(implicit, indptr, indices, data, saturation, fraction, outflow,
                     water_source, pore_volume, dt, table_s, table_f, values, expansion,
                     lowest, highest):
@@ -191,7 +180,7 @@ def implicit_sweeps(implicit, indptr, indices, data, saturation, fraction, outfl
             for _ in range(60):
                 middle = 0.5 * (low + high)
                 residual = scale * (middle - saturation[i]) + expansion[i] * middle + \
-                    outflow[i] * _table_value(middle, table_s, table_f) - entering
+                    outflow[i] * table_lookup(middle, table_s, table_f) - entering
                 if residual > 0.0:
                     high = middle
                 else:
@@ -200,6 +189,6 @@ def implicit_sweeps(implicit, indptr, indices, data, saturation, fraction, outfl
             if sweep > 0:
                 largest = max(largest, abs(value - values[k]))
             values[k] = value
-            fraction[i] = _table_value(value, table_s, table_f)
+            fraction[i] = table_lookup(value, table_s, table_f)
         if sweep > 0 and largest <= 1e-15:
             break

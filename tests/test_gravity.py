@@ -98,12 +98,14 @@ def test_heavy_over_light_overturns_to_the_segregated_state(overturned):
     levels, end = layer_means(dataset, -1)
     assert np.allclose(start, np.where(levels > 10, 0.9, 0.1))
     # the interface (S = 0.5 crossing) ends at the height the volumes give: 10 m
-    # (water volume 0.9 * 10 + 0.1 * 10 = 10 m of S = 0.9 under S = 0.1); measured 10.02 m
+    # (water volume 0.9 * 10 + 0.1 * 10 = 10 m of S = 0.9 under S = 0.1); measured 10.017 m
     k = int(np.flatnonzero(end < 0.5)[0])
     crossing = levels[k - 1] + (levels[k] - levels[k - 1]) * (end[k - 1] - 0.5) / (end[k - 1] - end[k])
-    assert crossing == pytest.approx(10.0, abs=0.2)
-    # fully segregated away from the interface: measured 0.872-0.897 below, 0.102-0.132 above
-    assert np.all(end[levels < 8] > 0.85) and np.all(end[levels > 12] < 0.15)
+    assert crossing == pytest.approx(10.0, abs=0.05)
+    # fully segregated: layer means 0.886-0.897 below the interface, 0.102-0.126 above
+    # (the last bit drains slowly: Corey mobilities vanish at the residual saturations)
+    assert np.all(end[levels < 10] > 0.88) and np.all(end[levels > 10] < 0.13)
+    assert np.all(end[levels > 12] < 0.11)
     # water volume is conserved to round-off (measured 2.9e-16 of the pore volume)
     assert np.abs(dataset["water_volume_balance_relative"].values).max() < 1e-13
     assert summary.failures == 0
