@@ -55,6 +55,11 @@ def test_every_case_is_found():
 def test_shipped_case_runs_a_few_steps(path):
     case = shrunk(path)
     dataset, summary = resim.run(case, return_summary=True)
+    if case.mode == "pressure":            # pressure solves only, no transport step
+        assert summary.steps == 0 and summary.pressure_solves > 0
+        assert np.all(np.isfinite(dataset["pressure"].values))
+        assert dataset.attrs["terms"].count("transport:") == 0
+        return
     assert summary.steps > 0 and dataset.sizes["time"] >= 2
     assert np.all(np.diff(dataset["time"].values) > 0)
     saturation = dataset["water_saturation"].values
