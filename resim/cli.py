@@ -92,6 +92,9 @@ def run(args):
     except SimulationError as error:
         print(f"resim run: {error}; the reports written so far are in {output}", file=sys.stderr)
         return 1
+    except ValueError as error:      # the case is read, but its model or effects do not build
+        print(f"resim run: {args.case}: {error}", file=sys.stderr)
+        return 1
     if args.quiet:
         print(summary.text())
     print(f"resim run: {case.name}: results in {output}")

@@ -151,16 +151,20 @@ def _interval(setup, state, result, fluxes, external, water_expansion, rates, co
     implicit = np.zeros(0, dtype=np.int64)
     context = psi = None
     if setup.effects.phase_form:
-        operator = phase_operator(setup.pairs, fluxes.flux, water_source, total_source, outflow,
+        pairs = setup.pairs if result.factor is None else setup.pairs.scaled(result.factor)
+        operator = phase_operator(pairs, fluxes.flux, water_source, total_source, outflow,
                                   setup.pore_volume, water_expansion)
-        context = setup.step_context(state.saturation)
+        context = setup.step_context(state.saturation, pairs)
         shift_w, shift_o = setup.effects.potential_shifts(state.saturation)
         psi = None if setup.effects.capillarity else shift_w - shift_o
+        through = operator.total_inflow()
+        if water_expansion is not None:          # an expanding particle sends out more
+            through = np.maximum(through, operator.total_outflow())
+        advection = through * derivative / setup.pore_volume
     else:
         operator = transport_operator(fluxes.flux, water_source, total_source, outflow,
                                       setup.pore_volume, water_expansion)
-    advection = cfl_rates(operator, derivative) if not setup.effects.phase_form else \
-        np.maximum(operator.total_inflow(), 0.0) * derivative / setup.pore_volume
+        advection = cfl_rates(operator, derivative)
     if setup.case.numerics.transport == "local-implicit" and not setup.effects.phase_form:
         implicit = implicit_set(operator, derivative, result.pressure)
         advection = advection.copy()

@@ -49,6 +49,12 @@ class PairList:
         n = self.n_particles
         return np.bincount(self.rows, flux, n) - np.bincount(self.cols, flux, n)
 
+    def scaled(self, factor):
+        """The pairs with T_IJ times sqrt(f_I f_J) of a mobility factor (N,) (k(p), mu(p))."""
+        return PairList(self.rows, self.cols,
+                        self.transmissibility * np.sqrt(factor[self.rows] * factor[self.cols]),
+                        self.n_particles)
+
     def values_of(self, matrix):
         """(P,) entries matrix[I, J] of a CSR matrix (N, N) (zero where not stored)."""
         matrix = matrix.tocsr()
@@ -95,6 +101,13 @@ class PhaseOperator:
         n = pairs.n_particles
         return np.bincount(pairs.cols, np.maximum(flux, 0.0), n) + \
             np.bincount(pairs.rows, np.maximum(-flux, 0.0), n) + self.total_source
+
+    def total_outflow(self):
+        """(N,) everything leaving each particle [m^3/s]."""
+        pairs, flux = self.pairs, self.total_flux
+        n = pairs.n_particles
+        return np.bincount(pairs.rows, np.maximum(flux, 0.0), n) + \
+            np.bincount(pairs.cols, np.maximum(-flux, 0.0), n) + self.external_outflow
 
 
 def phase_operator(pairs, flux, water_source, total_source, external_outflow, pore_volume,

@@ -66,6 +66,7 @@ def solve_pressure(setup, state, consistent=False):
                 terms.same_upwinding(result.pressure):
             break
         state.pressure_solves += result.solves
+        state.nonlinear_iterations += result.nonlinear_iterations
         directions = result.pressure
     state.pressure_solves += result.solves
     state.nonlinear_iterations += result.nonlinear_iterations

@@ -244,7 +244,7 @@ def check_monotone(name, column, ok, requirement):
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
         raise ValueError(f"table column {name} must be {requirement}; entries {i} and {i + 1} "
-                         f"are {column[i]!r} and {column[i + 1]!r}")
+                         f"are {float(column[i])!r} and {float(column[i + 1])!r}")
 
 
 # ----------------------------------------------------------------------------- mobilities

@@ -197,11 +197,12 @@ CAPILLARY_KEYS = {
                        "max_pressure": "pressure"}, ("alpha", "n")),
     "table": ({"sw": "dimensionless", "pc": "pressure"}, ("sw", "pc")),
 }
+"""Model -> (key -> dimension, required keys). van Genuchten's alpha is in 1/Pa."""
+
 LEVERETT_KEYS = {"reference_permeability": "permeability", "reference_porosity": "dimensionless"}
 """Optional keys of every model: with ``leverett = true`` the curve is that of rock with the
 reference permeability and porosity (default: their geometric means over the particles),
 scaled elsewhere by sqrt(k_ref phi / (k phi_ref)) (Leverett J-function)."""
-"""Model -> (key -> dimension, required keys). van Genuchten's alpha is in 1/Pa."""
 
 
 def read_capillarity(table, where=CAPILLARITY):
@@ -212,12 +213,14 @@ def read_capillarity(table, where=CAPILLARITY):
     leverett = read_flag(table, "leverett", where, default=False)
     for key in LEVERETT_KEYS:
         if key in table and not leverett:
-            raise ValueError(f"{where}.{key}: only used with leverett = true; add it or remove "
-                             f"{key}")
+            raise ValueError(f"{where}.{key}: only used with Leverett scaling; add "
+                             f"leverett = true or remove {key}")
     parameters = {"leverett": leverett}
     for key, dimension in LEVERETT_KEYS.items():
         if key in table:
-            parameters[key] = read_quantity(table, key, dimension, where)
+            parameters[key] = check_range(read_quantity(table, key, dimension, where),
+                                          f"{where}.{key}", 0.0, 1.0 if key == "reference_porosity"
+                                          else None, lower_open=True)
     for key, dimension in dimensions.items():
         if key not in table:
             continue

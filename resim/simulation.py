@@ -16,9 +16,10 @@ import numpy as np
 
 from . import __version__
 from . import impes
-from .pressure_mode import run_pressure_only
 from .output import STEP_LIMITS, TimeSeriesWriter, open_results, read_last_state
+from .pressure_mode import run_pressure_only
 from .scene import load_case
+from .pressure_step import well_rates
 from .simulation_setup import build_setup
 from .wells import INJECTOR
 
@@ -144,7 +145,10 @@ class _Recorder:
 def report_record(setup, state, interval, oil_in_place):
     """The output record (dict of arrays) at a report time."""
     fraction = setup.fractional_flow(state.saturation)
-    water_rate, oil_rate, cut = _well_phase_rates(setup, interval.well_rates, fraction)
+    rates, bhp = interval.well_rates, interval.well_bhp
+    if setup.effects.compressibility is not None and interval.operator is not None:
+        rates, bhp = _wells_at_record_time(setup, state)
+    water_rate, oil_rate, cut = _well_phase_rates(setup, rates, fraction)
     outflow = interval.operator.external_outflow if interval.operator is not None else \
         _well_outflow(setup, interval.well_rates)
     field_water = float(outflow @ fraction)
@@ -155,7 +159,7 @@ def report_record(setup, state, interval, oil_in_place):
         "water_saturation": state.saturation,
         "well_water_rate": water_rate,
         "well_oil_rate": oil_rate,
-        "well_bhp": interval.well_bhp,
+        "well_bhp": bhp,
         "well_water_cut": cut,
         "well_cumulative_water": state.well_cumulative_water,
         "well_cumulative_oil": state.well_cumulative_oil,
@@ -176,6 +180,15 @@ def report_record(setup, state, interval, oil_in_place):
         "water_released": state.water_released,
         "limiting_effect": STEP_LIMITS.get(interval.limiting_effect, 0),
     }
+
+
+def _wells_at_record_time(setup, state):
+    """(rates (W,), BHP (W,)) at the state's pressure: a compressible interval's own values
+    belong to the end of its backward-Euler step, one step after the report."""
+    mobility = sum(setup.mobilities(state.saturation))
+    if setup.effects.pressure_dependence is not None:
+        mobility = mobility * setup.effects.pressure_dependence.factor(state.pressure)
+    return well_rates(setup.wells, state.pressure, mobility)
 
 
 def _well_outflow(setup, rates):

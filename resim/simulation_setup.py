@@ -71,9 +71,10 @@ class SimulationSetup:
     def fractional_flow(self, saturation):
         return rp.fractional_flow(self.relperm, saturation, self.water_viscosity, self.oil_viscosity)
 
-    def step_context(self, saturation):
-        """A fresh :class:`resim.phase_transport.StepContext` for one interval's step limits."""
-        context = StepContext(self.pairs, self.pore_volume)
+    def step_context(self, saturation, pairs=None):
+        """A fresh :class:`resim.phase_transport.StepContext` for one interval's step limits
+        (pairs: the interval's pair list, default the run's)."""
+        context = StepContext(self.pairs if pairs is None else pairs, self.pore_volume)
         context.saturation = saturation
         return context
 
@@ -109,9 +110,36 @@ def build_setup(case):
                               relperm.swc, 1.0 - relperm.sor), effects)
     if effects.phase_form and case.mode != "pressure":
         setup.pairs = pair_list(system.full_matrix(rock.permeability), bulk)
+    if effects.gravity is not None:
+        _hydrostatic_faces(setup)
     if effects.compressibility is not None:
         setup.initial_pressure = np.full(cloud.n_particles, float(case.initial.pressure))
+        if effects.gravity is not None:
+            setup.initial_pressure += _hydrostatic_head(setup, np.ones(cloud.n_particles, bool))
     return setup
+
+
+def _hydrostatic_head(setup, particles):
+    """(N,) rho_I g.(x_I - x_top) [Pa] on ``particles`` (N,) bool (0 elsewhere): the head below
+    their shallowest one, rho_I the mobility-weighted density at the initial saturation."""
+    gravity = setup.effects.gravity
+    lam_w, lam_o = setup.mobilities(setup.initial_saturation)
+    density = (lam_w * gravity.water_density + lam_o * gravity.oil_density) / (lam_w + lam_o)
+    potential = gravity.gravity_potential
+    head = np.zeros(potential.size)
+    head[particles] = density[particles] * (potential[particles] - potential[particles].min())
+    return head
+
+
+def _hydrostatic_faces(setup):
+    """With gravity a pressure face holds its pressure at its shallowest particle and the
+    hydrostatic pressure of the initial fluid below it (a uniform value would drive a
+    circulation through the face)."""
+    values = setup.system.dirichlet.values
+    for face in setup.case.boundary or []:
+        if face.type == "pressure":
+            on_face = face_particles(face, setup.cloud) & setup.fixed_pressure
+            values[on_face] = face.pressure + _hydrostatic_head(setup, on_face)[on_face]
 
 
 def _check_effects(case, cloud):
@@ -153,6 +181,16 @@ def relperm_of(spec):
     return rp.TableRelPerm(spec.sw, spec.krw, spec.kro)
 
 
+def face_particles(face, cloud):
+    """(N,) True at the boundary particles of a [[boundary]] face."""
+    axis, side = FACE_AXES[face.face]
+    if axis >= cloud.dimension:
+        raise ValueError(f"boundary face {face.face!r} does not exist in a "
+                         f"{cloud.dimension}D model")
+    outward = side * cloud.boundary_normals[:, axis] * cloud.boundary_areas
+    return outward > 1e-12 * cloud.spacing ** (cloud.dimension - 1)
+
+
 def face_conditions(faces, cloud, thickness):
     """Dirichlet set, flux boundary (no-flow everywhere else) and face inflow (N,) [m^3/s].
 
@@ -170,7 +208,7 @@ def face_conditions(faces, cloud, thickness):
         if axis >= d:
             raise ValueError(f"boundary face {face.face!r} does not exist in a {d}D model")
         share = np.maximum(side * area_vector[:, axis], 0.0)
-        on_face = share > 1e-12 * cloud.spacing ** (d - 1)
+        on_face = face_particles(face, cloud)
         if face.type == "pressure":
             fixed |= on_face
             values[on_face] = face.pressure

@@ -135,7 +135,9 @@ def test_adding_capillarity_adds_exactly_its_terms():
     (lambda d: d.update(capillarity={"model": "van-genuchten", "alpha": "1e-4 1/Pa", "n": 0.8}),
      "capillarity: .*n"),
     (lambda d: d["capillarity"].update(reference_porosity=0.2), "capillarity.reference_porosity: "
-                                                                "only used with leverett"),
+                                                                "only used with Leverett"),
+    (lambda d: d["capillarity"].update(leverett=True, reference_porosity=0.0),
+     r"capillarity.reference_porosity: 0 is out of range; valid values lie in \(0, 1\]"),
     (lambda d: d["numerics"].update(transport="local-implicit"), "numerics.transport"),
 ])
 def test_capillarity_scene_errors_name_the_key(change, message):

@@ -121,6 +121,24 @@ def test_closed_reservoir_follows_the_material_balance_line(closed_runs, configu
     assert np.all(np.diff(bhp) < 0) and bhp[-1] > 150 * BAR     # measured 183.4-184.2 bar
 
 
+def test_closed_reservoir_bhp_reaches_the_pseudo_steady_decline():
+    # the average pressure follows the material balance by construction (the volume
+    # correction); the well's BHP does not: once the whole reservoir feels the well
+    # (pseudo-steady state) it must fall at the same rate -Q / (c_t PV). 500 m square,
+    # 50 m3/day, c_o = 1e-8 1/Pa, 60 days; measured slopes -0.1266, -0.1260, -0.1256,
+    # -0.1254 bar/day over the last reports against -0.1250
+    data = scene([producer((0.3 * 500, 0.6 * 500), 50.0)], 60, 5, 25.0, (0.0, 0.0, 1e-8), 0.5,
+                 "local-implicit", oil_viscosity="2 cP")
+    dataset = resim.run(read_case(data, square_model(500.0)))
+    time, bhp = dataset["time"].values, dataset["well_bhp"].values[:, 0]
+    pore_volume = float(dataset["pore_volume"].values.sum())
+    expected = -50.0 / DAY / ((1 - SWC) * 1e-8 * pore_volume)
+    slopes = np.diff(bhp) / np.diff(time)
+    assert slopes[-1] == pytest.approx(expected, rel=0.005)
+    assert np.all(np.abs(slopes[-4:] / expected - 1) < 0.015)
+    assert np.all(np.diff(np.abs(slopes[2:] / expected - 1)) < 0)   # converging, no jump
+
+
 def test_closed_reservoir_oil_only_stays_single_phase(closed_runs):
     dataset, _ = closed_runs["oil-only", "local-implicit"]
     saturation = dataset["water_saturation"].values

@@ -239,3 +239,39 @@ def test_a_restart_with_gravity_and_capillarity_continues_like_the_continuous_ru
     assert restarted.sizes["time"] == continuous.sizes["time"]
     assert np.abs(restarted["water_saturation"].values[-1]
                   - continuous["water_saturation"].values[-1]).max() < 1e-12
+
+
+def test_a_pressure_face_with_gravity_is_hydrostatic():
+    # an oil column at rest beside a vertical pressure face: the face holds its pressure at
+    # its top and the oil's hydrostatic pressure below (measured max |F| 3.8e-18 m3/s, 1.1e-12
+    # of the buoyancy scale: the round-off of 100 bar; a uniform face pressure drove
+    # 1.7 m3/day through the face of a 120 m3 column)
+    data = scene(["gravity"], "2 m",
+                 boundary=[{"face": "xmax", "type": "pressure", "pressure": "100 bar"}])
+    setup, interval, before, state = interval_and_transport(case_of(box_model([20, 30]), data))
+    assert np.abs(interval.operator.total_flux).max() <= 1e-11 * buoyancy_scale(setup, before)
+    assert interval.operator.external_outflow.sum() < 1e-15
+    assert np.array_equal(state.saturation, before)
+    face = setup.fixed_pressure
+    top = face & (setup.cloud.points[:, 1] == setup.cloud.points[face, 1].max())
+    assert np.allclose(interval.pressure[top], 100e5, rtol=1e-14)
+
+
+def test_gravity_with_pressure_dependence_scales_the_buoyancy_too():
+    # k(p) = k0 exp(c (p - p0)) with the factor ~ e everywhere must overturn like k0 e
+    # (measured max |dS| 9.6e-4 against it, 0.25 against k0, after 50 days)
+    def overturn_with(effects, permeability, **sections):
+        data = scene(effects, "2 m", end="100 day", report="50 day",
+                     initial={"water_saturation": 0.1, "zones": [
+                         {"lower": [0, 10], "upper": [10, 20], "water_saturation": 0.9}]},
+                     **sections)
+        model = box_model([10, 20], {"type": "constant", "value": permeability})
+        return run(case_of(model, data))["water_saturation"].values[1]
+
+    plain = overturn_with(["gravity"], "1000 mD")
+    scaled = overturn_with(["gravity"], f"{1000 * np.e} mD")
+    dependent = overturn_with(["gravity", "pressure-dependence"], "1000 mD", pressure_dependence={
+        "permeability_coefficient": "1e-7 1/Pa", "reference_pressure": "-1e7 Pa",
+        "method": "picard"})           # closed: the pressure has zero mean, so c (p - p0) ~ 1
+    assert np.abs(dependent - scaled).max() < 0.005
+    assert np.abs(dependent - plain).max() > 0.1
