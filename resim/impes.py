@@ -239,6 +239,7 @@ def transport(setup, state, interval, target_time, timers):
         stable, name = interval.stable_step, interval.limiting_effect
         if varying:
             stable, _, name = step_limit(setup, interval, state.saturation)
+            interval.limiting_effect = name
         dt = min(stable, max_step, target_time - state.time)
         explicit_fraction = setup.fractional_flow(state.saturation)
         while True:

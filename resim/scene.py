@@ -296,6 +296,8 @@ def read_case(data, model, path=None, text=""):
     boundary = read_boundary(read_tables(data, "boundary", ""), model)
     check_drive(wells, boundary, compressible=COMPRESSIBILITY in effects,
                 self_driven=GRAVITY in effects or CAPILLARITY in effects)
+    schedule = read_mode_schedule(data, mode, effects)
+    _check_pvi_schedule(schedule, wells, boundary)
     numerics_table = read_table(data, "numerics", "", default={})
     particles = read_particles(read_table(data, "particles", ""))
     check_particles(model, particles)
@@ -309,7 +311,7 @@ def read_case(data, model, path=None, text=""):
         fluid=read_fluid(read_table(data, "fluid", "")),
         wells=wells,
         boundary=boundary,
-        schedule=read_mode_schedule(data, mode, effects),
+        schedule=schedule,
         particles=particles,
         numerics=read_numerics(numerics_table, effects=effects),
         initial=read_initial(read_table(data, "initial", "", default={}), relperm, model),
@@ -482,6 +484,16 @@ def check_drive(wells, boundary, compressible=False, self_driven=False):
         raise ValueError(f"wells: no well or face fixes a pressure, so the incompressible flow needs "
                          f"injection = production; got {injected:g} m^3/s in and {produced:g} m^3/s "
                          "out. Give a well 'bhp' or a [[boundary]] of type 'pressure'")
+
+
+def _check_pvi_schedule(schedule, wells, boundary):
+    """A schedule in pore volumes injected needs water injection."""
+    in_pvi = schedule.end_pvi is not None or schedule.report_every_pvi is not None
+    injects = any(w.is_injector for w in wells) or any(c.type == "rate" for c in boundary)
+    if in_pvi and not injects:
+        raise ValueError("schedule.end_pvi: the scene injects no water (no injector, no rate "
+                         "face), so pore volumes injected never grow; give end and report_every "
+                         "as times")
 
 
 def read_mode_schedule(data, mode, effects):

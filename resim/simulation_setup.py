@@ -106,6 +106,7 @@ def build_setup(case):
         case, cloud, rock.permeability, bulk, rock.porosity * bulk, relperm, mu_w, mu_o, wells,
         system, inflow, float(case.initial.water_saturation),
         float(rp.max_fractional_flow_derivative(relperm, mu_w, mu_o)), initial,
+        None if case.mode == "pressure" else  # transport only
         fractional_flow_table(lambda s: rp.fractional_flow(relperm, s, mu_w, mu_o),
                               relperm.swc, 1.0 - relperm.sor), effects)
     if effects.phase_form and case.mode != "pressure":
@@ -162,14 +163,26 @@ def _check_effects(case, cloud):
                          "phase-potential upwind transport; set transport = 'explicit'")
 
 
+class _EffectContext(SimpleNamespace):
+    """What the effects are built on: cloud, porosity, permeability, relperm, the phase
+    mobilities and (computed on first use, by the transport limits) their largest slope."""
+
+    @property
+    def max_mobility_slope(self):
+        """max |d lambda_a / d S_w| over [S_wc, 1 - S_or] and both phases [1/(Pa s)]."""
+        if self.slope is None:
+            relperm = self.relperm
+            grid = np.linspace(relperm.swc, 1.0 - relperm.sor, 4097)
+            self.slope = max(float(np.abs(relperm.water_derivative(grid)).max()) / self.mu_w,
+                             float(np.abs(relperm.oil_derivative(grid)).max()) / self.mu_o)
+        return self.slope
+
+
 def _effect_context(cloud, rock, relperm, mu_w, mu_o):
-    """What the effects are built on: cloud, porosity, relperm, mobilities and their slope."""
-    grid = np.linspace(relperm.swc, 1.0 - relperm.sor, 4097)
-    slope = max(float(np.abs(relperm.water_derivative(grid)).max()) / mu_w,
-                float(np.abs(relperm.oil_derivative(grid)).max()) / mu_o)
-    return SimpleNamespace(
+    """The :class:`_EffectContext` of a run."""
+    return _EffectContext(
         cloud=cloud, porosity=rock.porosity, permeability=rock.permeability, relperm=relperm,
-        max_mobility_slope=slope,
+        mu_w=mu_w, mu_o=mu_o, slope=None,
         water_mobility=lambda s: relperm.water(s) / mu_w,
         oil_mobility=lambda s: relperm.oil(s) / mu_o)
 

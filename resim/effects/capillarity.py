@@ -28,10 +28,22 @@ class Capillarity:
         self.curve = build_curve(spec, context.relperm)
         self.scale = leverett_scale(spec.parameters, context) if spec.parameters.get("leverett") \
             else 1.0
-        self.max_mobility_slope = context.max_mobility_slope
-        lowest, highest = context.relperm.swc, 1.0 - context.relperm.sor
-        self.diffusion_table = cp.capillary_diffusion_table(
-            self.curve, context.water_mobility, context.oil_mobility, lowest, highest)
+        self.context = context
+        self._diffusion_table = None
+
+    @property
+    def max_mobility_slope(self):
+        return self.context.max_mobility_slope
+
+    @property
+    def diffusion_table(self):
+        """(saturations, D(S)) of the step limit, tabulated when the transport first asks."""
+        if self._diffusion_table is None:
+            relperm = self.context.relperm
+            self._diffusion_table = cp.capillary_diffusion_table(
+                self.curve, self.context.water_mobility, self.context.oil_mobility,
+                relperm.swc, 1.0 - relperm.sor)
+        return self._diffusion_table
 
     def potential_shifts(self, saturation):
         """(p_c(S) (N,), 0): Phi_w = p - p_c, Phi_o = p."""

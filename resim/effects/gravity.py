@@ -26,7 +26,11 @@ class Gravity:
         self.water_density = spec.water_density
         self.oil_density = spec.oil_density
         self.gravity_potential = context.cloud.points @ self.vector   # g.x [m^2/s^2]
-        self.max_mobility_slope = context.max_mobility_slope
+        self.context = context
+
+    @property
+    def max_mobility_slope(self):
+        return self.context.max_mobility_slope
 
     @property
     def density_difference(self):
