@@ -218,7 +218,7 @@ def test_theis_reservoir_is_infinite_acting(theis_errors):
 
 def test_theis_drawdown_matches_the_line_source(theis_errors):
     errors, _ = theis_errors
-    # measured, dt = 0.05 day: 0.95 % at 4 days, 0.87 % at 5 days (dt = 0.1 day: 1.28, 1.12 %)
+    # measured, dt = 0.05 day: 1.07 % at 4 days, 1.05 % at 5 days (dt = 0.1 day: 1.40, 1.30 %)
     for day in THEIS_TIMES:
         assert errors[THEIS_STEPS[-1]][day] < 0.012
         assert errors[THEIS_STEPS[0]][day] < 0.016
@@ -227,7 +227,7 @@ def test_theis_drawdown_matches_the_line_source(theis_errors):
 def test_theis_error_decreases_with_the_pressure_step(theis_errors):
     errors, _ = theis_errors
     coarse, fine = (errors[step] for step in THEIS_STEPS)
-    # backward Euler in time: measured ratios fine / coarse 0.74 (4 days) and 0.78 (5 days),
+    # backward Euler in time: measured ratios fine / coarse 0.76 (4 days) and 0.80 (5 days),
     # above the first-order 0.5 because the spatial error (20 m) is part of it
     for day in THEIS_TIMES:
         assert fine[day] < 0.85 * coarse[day]
