@@ -260,7 +260,8 @@ def transport(setup, state, interval, target_time, timers):
                     f"t = {state.time:.6g} s; limiting particle {particle} at "
                     f"{setup.cloud.points[particle].tolist()}")
         limited = name if dt >= stable * (1 - 1e-12) else \
-            ("max_step" if dt >= max_step * (1 - 1e-12) else "report")
+            ("max_step" if dt >= max_step * (1 - 1e-12) else
+             "pressure step" if target_time >= interval.end_time else "report")
         state.limit_counts[limited] = state.limit_counts.get(limited, 0) + 1
         _accumulate(setup, state, interval, fraction, dt, _expanded_at(interval, state, saturation))
         state.saturation = saturation
@@ -414,4 +415,5 @@ def _interpolate_pressure(state, interval):
 def _restore(state, saved):
     restored = saved.copy()
     restored.steps, restored.pressure_solves = state.steps, state.pressure_solves
+    restored.nonlinear_iterations = state.nonlinear_iterations   # work done, kept
     return restored

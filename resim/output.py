@@ -96,8 +96,9 @@ RECORD_VARIABLES = {
         "1", "nonlinear iterations of the latest pressure update", "i8"),
     "water_released": _scalar("m3", "water released by expansion and pore compaction since the "
                                     "start (compressible runs; 0 otherwise)"),
-    "limiting_effect": _scalar("1", "what limited the latest transport step (0 report time or "
-                                    "max_step, 1 advection CFL, 2 gravity, 3 capillary diffusion)",
+    "limiting_effect": _scalar("1", "what limited the latest transport step (0 report time, "
+                                    "max_step or compressible pressure step, 1 advection CFL, "
+                                    "2 gravity, 3 capillary diffusion)",
                                "i4"),
 }
 """Every variable a record may give, by name."""
@@ -105,7 +106,8 @@ RECORD_VARIABLES = {
 WELL_CONTROLS = {"rate": 0, "bhp": 1, "shut": 2}
 """Codes of ``well_control``."""
 
-STEP_LIMITS = {"report": 0, "max_step": 0, "advection": 1, "gravity": 2, "capillarity": 3}
+STEP_LIMITS = {"report": 0, "max_step": 0, "pressure step": 0, "advection": 1, "gravity": 2,
+               "capillarity": 3}
 """Codes of ``limiting_effect``."""
 
 STATIC_VARIABLES = {

@@ -99,7 +99,7 @@ def build_setup(case):
                 1.0 - relperm.sor)
     check_drive(case.wells, case.boundary, compressible="compressibility" in case.effects,
                 self_driven="gravity" in case.effects or "capillarity" in case.effects)
-    _check_effects(case, cloud)
+    _check_effects(case)
     context = _effect_context(cloud, rock, relperm, mu_w, mu_o) if case.effects.names else None
     effects = build_effects(case.effects, context, case.mode)
     setup = SimulationSetup(
@@ -143,11 +143,8 @@ def _hydrostatic_faces(setup):
             values[on_face] = face.pressure + _hydrostatic_head(setup, on_face)[on_face]
 
 
-def _check_effects(case, cloud):
+def _check_effects(case):
     """Checks of the effects against the built model (the scene was checked when read)."""
-    if "gravity" in case.effects and cloud.dimension == 1:
-        raise ValueError("effects: gravity needs a vertical direction; a 1D model has none. "
-                         "Use a 2D cross-section (x, z) or a 3D model")
     if "compressibility" in case.effects and not case.numerics.pressure_interval:
         raise ValueError("numerics.pressure_interval: the compressibility effect needs the time "
                          "step of its pressure equation; give pressure_interval, e.g. '1 day'")
