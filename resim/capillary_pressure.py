@@ -58,7 +58,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .relperm import check_fraction, check_monotone, check_positive
+from .relperm import check_fraction, check_monotone, check_positive, table_column
 from .uniform_table import table_lookup  # noqa: F401  (the kernel twin of ``lookup``)
 
 DEFAULT_CAP_FACTOR = 100.0
@@ -268,7 +268,8 @@ class TablePc:
     name: ClassVar[str] = "table"
 
     def __post_init__(self):
-        sw, pc = (_table_column(name, getattr(self, name)) for name in ("sw", "pc"))
+        sw, pc = (table_column(name, getattr(self, name), unit_interval=False)
+                  for name in ("sw", "pc"))
         _check_table(sw, pc)
         for name, column in (("sw", sw), ("pc", pc)):
             column.setflags(write=False)
@@ -318,16 +319,6 @@ class TablePc:
         with np.errstate(divide="ignore", invalid="ignore"):
             weight = np.where(right > 0, (self.pc[left] - pc) / drop, 1.0)
         return (1.0 - weight) * self.sw[left] + weight * self.sw[right]
-
-
-def _table_column(name, values):
-    column = np.array(values, dtype=float)
-    if column.ndim != 1 or column.size < 2:
-        raise ValueError(f"table column {name} must be 1-D with at least 2 entries; "
-                         f"got shape {column.shape}")
-    if not np.isfinite(column).all():
-        raise ValueError(f"table column {name} must be finite; got {column.tolist()}")
-    return column
 
 
 def _check_table(sw, pc):

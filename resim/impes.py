@@ -241,10 +241,11 @@ def transport(setup, state, interval, target_time, timers):
             stable, _, name = step_limit(setup, interval, state.saturation)
             interval.limiting_effect = name
         dt = min(stable, max_step, target_time - state.time)
-        explicit_fraction = setup.fractional_flow(state.saturation)
+        mobilities = setup.mobilities(state.saturation)
+        explicit_fraction = mobilities[0] / (mobilities[0] + mobilities[1])
         while True:
             fraction = explicit_fraction.copy()
-            saturation = _advance(setup, interval, state.saturation, fraction, dt)
+            saturation = _advance(setup, interval, state.saturation, mobilities, fraction, dt)
             bad = ~np.isfinite(saturation) | (saturation < low) | (saturation > high)
             if not bad.any():
                 break
@@ -285,13 +286,14 @@ def saturation_bounds(setup):
     return setup.relperm.swc - BOUND_TOLERANCE, 1.0 - setup.relperm.sor + BOUND_TOLERANCE
 
 
-def _advance(setup, interval, saturation, fraction, dt):
-    """One sub-step dt [s]: phase-potential upwinding with gravity or capillarity, else the
-    total-flux upwind operator (with its local implicit particles)."""
+def _advance(setup, interval, saturation, mobilities, fraction, dt):
+    """One sub-step dt [s] from ``saturation`` with its (lambda_w, lambda_o) and f_w (N,):
+    phase-potential upwinding with gravity or capillarity, else the total-flux upwind
+    operator (with its local implicit particles)."""
     if not setup.effects.phase_form:
         return advance(interval.operator, saturation, fraction, dt, interval.implicit,
                        setup.fraction_table)
-    lam_w, lam_o = setup.mobilities(saturation)
+    lam_w, lam_o = mobilities
     psi = interval.potential_difference
     if psi is None:
         shift_w, shift_o = setup.effects.potential_shifts(saturation)

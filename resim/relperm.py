@@ -175,7 +175,7 @@ class TableRelPerm:
     kro: np.ndarray
 
     def __post_init__(self):
-        sw, krw, kro = (_table_column(name, getattr(self, name)) for name in ("sw", "krw", "kro"))
+        sw, krw, kro = (table_column(name, getattr(self, name)) for name in ("sw", "krw", "kro"))
         _check_table(sw, krw, kro)
         for name, column in zip(("sw", "krw", "kro"), (sw, krw, kro)):
             column.setflags(write=False)
@@ -218,14 +218,15 @@ class TableRelPerm:
         return np.where(inside, slopes[segment], 0.0)
 
 
-def _table_column(name, values):
+def table_column(name, values, unit_interval=True):
+    """A finite 1-D float column of >= 2 entries (in [0, 1] if ``unit_interval``)."""
     column = np.array(values, dtype=float)
     if column.ndim != 1 or column.size < 2:
         raise ValueError(f"table column {name} must be 1-D with at least 2 entries; "
                          f"got shape {column.shape}")
     if not np.isfinite(column).all():
         raise ValueError(f"table column {name} must be finite; got {column.tolist()}")
-    if column.min() < 0 or column.max() > 1:
+    if unit_interval and (column.min() < 0 or column.max() > 1):
         raise ValueError(f"table column {name} must lie in [0, 1]; got values from "
                          f"{column.min()!r} to {column.max()!r}")
     return column

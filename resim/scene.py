@@ -313,7 +313,7 @@ def read_case(data, model, path=None, text=""):
         boundary=boundary,
         schedule=schedule,
         particles=particles,
-        numerics=read_numerics(numerics_table, effects=effects),
+        numerics=read_numerics(numerics_table, effects=effects, mode=mode),
         initial=read_initial(read_table(data, "initial", "", default={}), relperm, model),
         effects=effects,
         mode=mode,
@@ -556,11 +556,11 @@ def read_particles(table, where="particles"):
     )
 
 
-def read_numerics(table, where="numerics", effects=None):
+def read_numerics(table, where="numerics", effects=None, mode=TWO_PHASE):
     """:class:`Numerics` of the [numerics] table (all keys optional).
 
-    With gravity or capillarity the transport is explicit (phase-potential upwinding
-    has no local implicit step); asking for "local-implicit" then is an error.
+    With gravity or capillarity the transport defaults to explicit (phase-potential
+    upwinding has no local implicit step); see :func:`check_effect_numerics`.
     """
     phase_effects = effects is not None and (GRAVITY in effects or CAPILLARITY in effects)
     defaults = Numerics(transport="explicit") if phase_effects else Numerics()
@@ -578,13 +578,8 @@ def read_numerics(table, where="numerics", effects=None):
         transport=read_choice(table, "transport", ("local-implicit", "explicit"), where,
                               default=defaults.transport),
     )
-    if phase_effects and numerics.transport != "explicit":
-        raise ValueError(f"{where}.transport: 'local-implicit' is not available with gravity or "
-                         "capillarity (their phase-potential upwind transport is explicit); use "
-                         "'explicit' or leave the key out")
-    if effects is not None and COMPRESSIBILITY in effects and numerics.pressure_interval is None:
-        raise ValueError(f"{where}.pressure_interval: the compressibility effect needs the time "
-                         "step of its pressure equation; give pressure_interval, e.g. '1 day'")
+    if effects is not None:
+        check_effect_numerics(numerics, effects, mode, where)
     check_range(numerics.cfl, f"{where}.cfl", 0.0, 1.0, lower_open=True)
     check_range(numerics.saturation_change, f"{where}.saturation_change", 0.0, 1.0, lower_open=True)
     if numerics.pressure_interval is not None:
@@ -593,6 +588,29 @@ def read_numerics(table, where="numerics", effects=None):
     if numerics.max_step is not None:
         check_range(numerics.max_step, f"{where}.max_step", numerics.min_step)
     return numerics
+
+
+def check_effect_numerics(numerics, effects, mode=TWO_PHASE, where="numerics"):
+    """Raise ValueError unless the numerics suit the effects (names, :class:`EffectSpecs`).
+
+    Called when a scene is read and again when a (possibly edited) case is built:
+    compressibility needs ``pressure_interval``; gravity and capillarity need a scheme in
+    transmissibility form (``consistent``) and, in a two-phase run, explicit transport.
+    """
+    if COMPRESSIBILITY in effects and not numerics.pressure_interval:
+        raise ValueError(f"{where}.pressure_interval: the compressibility effect needs the time "
+                         "step of its pressure equation; give pressure_interval, e.g. '1 day'")
+    if GRAVITY not in effects and CAPILLARITY not in effects:
+        return
+    if numerics.scheme not in ("default", "consistent"):
+        raise ValueError(f"{where}.scheme: gravity and capillarity need a scheme in "
+                         f"transmissibility form for their phase operators; "
+                         f"{numerics.scheme!r} has gradient boundary rows. Use 'consistent' "
+                         "(the default)")
+    if mode == TWO_PHASE and numerics.transport != "explicit":
+        raise ValueError(f"{where}.transport: 'local-implicit' is not available with gravity or "
+                         "capillarity (their phase-potential upwind transport is explicit); use "
+                         "'explicit' or leave the key out")
 
 
 def read_initial(table, relperm, model=None, where="initial"):

@@ -95,10 +95,6 @@ class CompressibilitySpec:
     water: float
     oil: float
 
-    def total(self, water_saturation):
-        """c_t = c_r + S_w c_w + (1 - S_w) c_o (N,) [1/Pa]."""
-        return self.rock + water_saturation * self.water + (1.0 - water_saturation) * self.oil
-
 
 @dataclass
 class PressureDependence:

@@ -19,7 +19,7 @@ from .linear_solvers import ReusedPreconditioner
 from .pressure_system import PressureSystem
 from .phase_transport import StepContext, pair_list
 from .transport import fractional_flow_table
-from .scene import check_drive
+from .scene import check_drive, check_effect_numerics
 from .units import check_range
 from .wells import place_wells
 
@@ -99,7 +99,7 @@ def build_setup(case):
                 1.0 - relperm.sor)
     check_drive(case.wells, case.boundary, compressible="compressibility" in case.effects,
                 self_driven="gravity" in case.effects or "capillarity" in case.effects)
-    _check_effects(case)
+    check_effect_numerics(case.numerics, case.effects, case.mode)
     context = _effect_context(cloud, rock, relperm, mu_w, mu_o) if case.effects.names else None
     effects = build_effects(case.effects, context, case.mode)
     setup = SimulationSetup(
@@ -141,23 +141,6 @@ def _hydrostatic_faces(setup):
         if face.type == "pressure":
             on_face = face_particles(face, setup.cloud) & setup.fixed_pressure
             values[on_face] = face.pressure + _hydrostatic_head(setup, on_face)[on_face]
-
-
-def _check_effects(case):
-    """Checks of the effects against the built model (the scene was checked when read)."""
-    if "compressibility" in case.effects and not case.numerics.pressure_interval:
-        raise ValueError("numerics.pressure_interval: the compressibility effect needs the time "
-                         "step of its pressure equation; give pressure_interval, e.g. '1 day'")
-    if ("gravity" in case.effects or "capillarity" in case.effects) and \
-            case.numerics.scheme not in ("default", "consistent"):
-        raise ValueError(f"numerics.scheme: gravity and capillarity need a scheme in "
-                         f"transmissibility form for their phase operators; "
-                         f"{case.numerics.scheme!r} has gradient boundary rows. Use 'consistent' "
-                         "(the default)")
-    if ("gravity" in case.effects or "capillarity" in case.effects) and \
-            case.numerics.transport != "explicit" and case.mode != "pressure":
-        raise ValueError("numerics.transport: gravity and capillarity need the explicit "
-                         "phase-potential upwind transport; set transport = 'explicit'")
 
 
 class _EffectContext(SimpleNamespace):

@@ -107,14 +107,6 @@ def implicit_set(operator, max_fractional_flow_derivative, pressure):
     return candidates[np.argsort(-pressure[candidates], kind="stable")]
 
 
-def explicit_step(operator, max_fractional_flow_derivative, cfl, implicit):
-    """(step [s], limiting particle) of the explicit particles when ``implicit`` are implicit."""
-    rate = cfl_rates(operator, max_fractional_flow_derivative)
-    rate[implicit] = 0.0
-    particle = int(np.argmax(rate))
-    return (np.inf if rate[particle] <= 0 else cfl / rate[particle]), particle
-
-
 def fractional_flow_table(fractional_flow, lowest, highest):
     """(saturations, f_w) on TABLE_POINTS uniform points of [S_wc, 1 - S_or] for implicit particles.
 

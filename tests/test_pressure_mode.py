@@ -17,12 +17,18 @@ WELLS = [{"name": "I", "type": "injector", "position": [5, 5], "rate": "10 m3/da
 
 @pytest.fixture
 def no_transport(monkeypatch):
-    """Make every transport builder fail: a pressure-only run must not call them."""
+    """Make the stepper and every transport builder fail: a pressure-only run must reach none
+    of them (the two-phase loop, flux recovery, transport operators and tables, pair list)."""
+    import resim.simulation_setup as simulation_setup
+
     def refuse(*args, **kwargs):
         raise AssertionError("transport code ran in a pressure-only scene")
 
-    for name in ("recover_phase_fluxes", "transport_operator", "phase_operator", "transport"):
+    for name in ("run_intervals", "pressure_update", "transport", "recover_phase_fluxes",
+                 "transport_operator", "phase_operator"):
         monkeypatch.setattr(impes, name, refuse)
+    for name in ("pair_list", "fractional_flow_table"):
+        monkeypatch.setattr(simulation_setup, name, refuse)
 
 
 def pressure_scene(effects=(), **sections):

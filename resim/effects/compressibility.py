@@ -15,8 +15,6 @@ declines linearly, dp_avg/dt = -Q / (c_t PV), and a well in a large reservoir
 follows the line-source (Theis) solution while it is infinite acting.
 """
 
-import numpy as np
-
 
 class Compressibility:
     """The compressibility effect of a scene's [compressibility] section (arrays (N,))."""
@@ -43,7 +41,3 @@ class Compressibility:
     def total_expansion(self, pore_volume, saturation, pressure_rate):
         """PV c_t dp/dt (N,) [m^3/s]: volume the particle takes up by compression."""
         return pore_volume * self.total_compressibility(saturation) * pressure_rate
-
-    def check_interval(self, dt):
-        if not np.isfinite(dt) or dt <= 0:
-            raise ValueError(f"compressibility: the pressure step must be a positive time; got {dt}")
