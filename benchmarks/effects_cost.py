@@ -28,9 +28,9 @@ import argparse
 import time
 from pathlib import Path
 
-from resim.scene import load_case
-from resim.scene_effects import EffectSpecs, read_compressibility, read_pressure_dependence
-from resim.simulation import run
+from resim.scene.reader import load_case
+from resim.scene.effect_sections import EffectSpecs, read_compressibility, read_pressure_dependence
+from resim.simulator.run import run
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 

@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from resim.scene import load_case
-from resim.simulation import run
+from resim.scene.reader import load_case
+from resim.simulator.run import run
 
 DEFAULT_CASE = Path(__file__).resolve().parents[1] / "cases" / "stress_sensitive.toml"
 METHODS = ("picard", "newton")

@@ -155,7 +155,7 @@ def tpfa_system(n, tensor=TENSOR):
 
 
 def run_tpfa(n, solver):
-    from resim.linear_solvers import solve_linear
+    from resim.pressure.linear_solvers import solve_linear
 
     cpu_start = time.process_time()
     start = time.perf_counter()
@@ -367,8 +367,8 @@ def main(argv=None):
     if args.worker:
         worker(args)
         return 0
-    from resim.linear_solvers import check_solver_name
-    from resim.schemes import scheme_class
+    from resim.pressure.linear_solvers import check_solver_name
+    from resim.meshless.schemes import scheme_class
 
     check_solver_name(args.solver)
     scheme_name = scheme_class(args.scheme).name
@@ -377,7 +377,7 @@ def main(argv=None):
         raise SystemExit("every size must be at least 3 particles per side")
 
     import resim
-    from resim.cloud_generators import DEFAULT_SMOOTHING_RATIO
+    from resim.meshless.generators import DEFAULT_SMOOTHING_RATIO
 
     smoothing = DEFAULT_SMOOTHING_RATIO if args.smoothing is None else args.smoothing
     print(f"# resim {resim.__version__} pressure scaling: scheme {args.scheme!r} ({scheme_name}), "

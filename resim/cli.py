@@ -75,9 +75,9 @@ def run(args):
     """Run ``resim run``; returns the exit code (1 when the case or the run fails)."""
     from pathlib import Path
 
-    from .impes import SimulationError
-    from .scene import load_case
-    from .simulation import run as run_case
+    from .simulator.stepper import SimulationError
+    from .scene.reader import load_case
+    from .simulator.run import run as run_case
 
     try:
         case = load_case(args.case)
@@ -119,7 +119,7 @@ def plot(args):
     """Run ``resim plot``; returns the exit code."""
     from pathlib import Path
 
-    from .plotting import plot_results
+    from .io.plotting import plot_results
 
     results = Path(args.results)
     if not results.exists():

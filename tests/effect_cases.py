@@ -2,8 +2,8 @@
 
 import copy
 
-from resim.reservoir_model import read_model
-from resim.scene import read_case
+from resim.scene.model import read_model
+from resim.scene.reader import read_case
 
 COREY = {"model": "corey", "swc": 0.1, "sor": 0.1, "nw": 2, "no": 2}
 GRAVITY = {"water_density": "1000 kg/m3", "oil_density": "700 kg/m3"}

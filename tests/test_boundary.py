@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from resim import SCHEMES, lattice, perturbed_lattice, solve_pressure
-from resim.boundary import parse_dirichlet, parse_flux_boundary
+from resim.pressure.boundary import parse_dirichlet, parse_flux_boundary
 
 from manufactured import CosExp, fitted_rate, on_face, relative_l2_error
 

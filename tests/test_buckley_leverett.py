@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import resim
-from resim import relperm as rp
-from resim.scene import CoreyRelPerm, load_case
+from resim.fluids import relperm as rp
+from resim.scene.reader import CoreyRelPerm, load_case
 
 CASES_DIR = Path(__file__).resolve().parents[1] / "cases"
 

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from resim import impes
-from resim.scene import InitialZone, load_case
-from resim.scene_effects import read_effects
-from resim.simulation import run
-from resim.simulation_setup import build_setup
+from resim.simulator import stepper as impes
+from resim.scene.reader import InitialZone, load_case
+from resim.scene.effect_sections import read_effects
+from resim.simulator.run import run
+from resim.simulator.setup import build_setup
 
 from effect_cases import box_model, case_of, scene
 

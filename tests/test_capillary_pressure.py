@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from resim.capillary_pressure import (BrooksCorey, TablePc, VanGenuchten,
+from resim.fluids.capillary_pressure import (BrooksCorey, TablePc, VanGenuchten,
                                       capillary_diffusion_table, lookup, table_lookup)
-from resim.relperm import CoreyRelPerm
+from resim.fluids.relperm import CoreyRelPerm
 
 SWC, SOR = 0.2, 0.1
 MU_W, MU_O = 1e-3, 5e-3  # Pa s

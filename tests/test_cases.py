@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import resim
-from resim import impes
-from resim.property_fields import ConstantField
-from resim.scene import CoreyRelPerm, load_case
-from resim.simulation import report_record
-from resim.simulation_setup import build_setup
+from resim.simulator import stepper as impes
+from resim.scene.property_fields import ConstantField
+from resim.scene.reader import CoreyRelPerm, load_case
+from resim.simulator.run import report_record
+from resim.simulator.setup import build_setup
 
 CASES_DIR = Path(__file__).resolve().parents[1] / "cases"
 

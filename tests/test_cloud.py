@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from resim import build_cloud, lattice, perturbed_lattice
-from resim.kernel import SUPPORT_RATIO
+from resim.meshless.kernel import SUPPORT_RATIO
 
 
 def brute_force_neighbours(points, radius):

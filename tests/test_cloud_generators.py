@@ -5,7 +5,7 @@ import pytest
 
 from resim import (cloud_from_points, distorted_lattice, inclusion_lattice, lattice,
                    perturbed_lattice)
-from resim.cloud_generators import estimated_spacing, shepard_volumes, sphere_points
+from resim.meshless.generators import estimated_spacing, shepard_volumes, sphere_points
 
 
 @pytest.mark.parametrize("lower, upper, spacing, count", [

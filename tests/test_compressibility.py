@@ -20,9 +20,9 @@ from scipy.special import exp1
 
 import resim
 from resim.effects import BASE_TERMS
-from resim.reservoir_model import read_model
-from resim.scene import read_case
-from resim.simulation_setup import build_setup
+from resim.scene.model import read_model
+from resim.scene.reader import read_case
+from resim.simulator.setup import build_setup
 
 DAY = 86400.0
 BAR = 1e5

@@ -13,10 +13,10 @@ import pytest
 import scipy.sparse as sp
 
 import resim
-from resim.flux_recovery import recover_fluxes
-from resim.linear_solvers import solve_linear
-from resim.scene import FaceBoundary
-from resim.simulation_setup import face_conditions
+from resim.simulator.fluxes import recover_fluxes
+from resim.pressure.linear_solvers import solve_linear
+from resim.scene.reader import FaceBoundary
+from resim.simulator.setup import face_conditions
 
 THICKNESS = 10.0                      # [m]
 VISCOSITY = 1e-3                      # [Pa s]

@@ -4,10 +4,10 @@ overturn to the segregated state, strong anisotropy, and only-when-asked."""
 import numpy as np
 import pytest
 
-from resim import impes
-from resim.phase_transport import water_pair_fluxes
-from resim.simulation import run
-from resim.simulation_setup import build_setup
+from resim.simulator import stepper as impes
+from resim.simulator.phase_transport import water_pair_fluxes
+from resim.simulator.run import run
+from resim.simulator.setup import build_setup
 
 from effect_cases import box_model, case_of, scene
 
@@ -193,8 +193,8 @@ def test_a_scene_without_gravity_builds_no_gravity_term(monkeypatch):
         raise AssertionError("gravity code ran in a scene without gravity")
 
     monkeypatch.setattr(gravity.Gravity, "__init__", refuse)
-    import resim.pressure_terms as pressure_terms
-    import resim.simulation_setup as simulation_setup
+    import resim.simulator.pressure_equation as pressure_terms
+    import resim.simulator.setup as simulation_setup
     for module, name in ((simulation_setup, "_effect_context"), (simulation_setup, "pair_list"),
                          (impes, "phase_operator"), (impes, "advance_phases"),
                          (pressure_terms, "upwind_pair_mobilities")):
@@ -223,7 +223,7 @@ def test_adding_gravity_adds_exactly_its_terms():
 def test_a_restart_with_gravity_and_capillarity_continues_like_the_continuous_run(tmp_path):
     # report-time pressure updates take self-consistent upwind directions, so the restart
     # solves the same system; measured max |dS| 2.0e-15 at the end
-    from resim.scene import load_case
+    from resim.scene.reader import load_case
     from pathlib import Path
 
     path = Path(__file__).resolve().parents[1] / "cases" / "cross_section_waterflood.toml"

@@ -6,11 +6,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from resim import impes
-from resim.scene import CoreyRelPerm, load_case
-from resim.simulation_setup import build_setup
-from resim.transport import advance
-from resim.wells import INJECTOR
+from resim.simulator import stepper as impes
+from resim.scene.reader import CoreyRelPerm, load_case
+from resim.simulator.setup import build_setup
+from resim.simulator.transport import advance
+from resim.simulator.wells import INJECTOR
 
 CASES_DIR = Path(__file__).resolve().parents[1] / "cases"
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from resim.kernel import (NORMALISATION, SUPPORT_RATIO, kernel_value, pair_factor,
+from resim.meshless.kernel import (NORMALISATION, SUPPORT_RATIO, kernel_value, pair_factor,
                           pair_factor_scale)
 
 import reference

@@ -5,8 +5,8 @@ import pytest
 import scipy.sparse as sp
 
 from resim import PressureSystem, lattice, perturbed_lattice, solve_pressure
-from resim.boundary import parse_dirichlet
-from resim.linear_solvers import (DIRECT_LIMIT, SOLVERS, LinearSolverError, choose_solver,
+from resim.pressure.boundary import parse_dirichlet
+from resim.pressure.linear_solvers import (DIRECT_LIMIT, SOLVERS, LinearSolverError, choose_solver,
                                   make_preconditioner, solve_linear)
 
 ITERATIVE = tuple(name for name in SOLVERS if name not in ("auto", "direct"))

@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 
 from resim import lattice, perturbed_lattice, solve_pressure
-from resim.nonlinear import NonlinearSolverError, check_method, newton, picard
+from resim.pressure.nonlinear import NonlinearSolverError, check_method, newton, picard
 
 from manufactured import on_face
 

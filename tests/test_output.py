@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from resim.output import (MISSING_INTEGER, RECORD_VARIABLES, STATIC_VARIABLES, TimeSeriesWriter,
+from resim.io.netcdf import (MISSING_INTEGER, RECORD_VARIABLES, STATIC_VARIABLES, TimeSeriesWriter,
                           open_results, read_last_state, truncate_after)
 
 N_PARTICLES, WELLS = 6, ["INJ", "PROD"]

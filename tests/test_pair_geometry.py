@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from resim import cloud_from_points, lattice, perturbed_lattice
-from resim.pair_geometry import pair_geometry
+from resim.meshless.pair_geometry import pair_geometry
 
 import reference
 

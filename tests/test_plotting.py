@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from resim.output import TimeSeriesWriter
-from resim.plotting import _time_labels, plot_results
+from resim.io.netcdf import TimeSeriesWriter
+from resim.io.plotting import _time_labels, plot_results
 
 DAY = 86400.0
 PRODUCTION_FILES = {"well_rates.png", "water_cut_time.png", "water_cut_pvi.png", "bhp.png",

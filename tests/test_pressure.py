@@ -5,7 +5,7 @@ import pytest
 
 from resim import (DEFAULT_SCHEME, PressureSolveInfo, PressureSystem, lattice, perturbed_lattice,
                    solve_pressure)
-from resim.boundary import parse_dirichlet
+from resim.pressure.boundary import parse_dirichlet
 
 from manufactured import SinCosh, fitted_rate, relative_l2_error, source_for
 

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import resim
-from resim.scene import load_case
-from resim.scene_effects import PRESSURE_DEPENDENCE, EffectSpecs, read_pressure_dependence
+from resim.scene.reader import load_case
+from resim.scene.effect_sections import PRESSURE_DEPENDENCE, EffectSpecs, read_pressure_dependence
 
 CASES_DIR = Path(__file__).resolve().parents[1] / "cases"
 

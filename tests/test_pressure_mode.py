@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.special import exp1
 
-from resim import impes
-from resim.simulation import run
-from resim.simulation_setup import build_setup
+from resim.simulator import stepper as impes
+from resim.simulator.run import run
+from resim.simulator.setup import build_setup
 
 from effect_cases import box_model, case_of, scene
 
@@ -19,7 +19,7 @@ WELLS = [{"name": "I", "type": "injector", "position": [5, 5], "rate": "10 m3/da
 def no_transport(monkeypatch):
     """Make the stepper and every transport builder fail: a pressure-only run must reach none
     of them (the two-phase loop, flux recovery, transport operators and tables, pair list)."""
-    import resim.simulation_setup as simulation_setup
+    import resim.simulator.setup as simulation_setup
 
     def refuse(*args, **kwargs):
         raise AssertionError("transport code ran in a pressure-only scene")

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from resim.relperm import (OIL, WATER, CoreyRelPerm, TableRelPerm, buckley_leverett_profile,
+from resim.fluids.relperm import (OIL, WATER, CoreyRelPerm, TableRelPerm, buckley_leverett_profile,
                            fractional_flow, fractional_flow_derivative,
                            max_fractional_flow_derivative, phase_mobilities,
                            relative_permeability, total_mobility, welge_tangent)

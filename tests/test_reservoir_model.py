@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from resim import lattice
-from resim.property_fields import (AnisotropicField, LognormalField, RegularGrid,
+from resim.scene.property_fields import (AnisotropicField, LognormalField, RegularGrid,
                                    gaussian_random_field)
-from resim.reservoir_model import Particles, load_model, read_model
+from resim.scene.model import Particles, load_model, read_model
 
 MILLIDARCY = 9.869233e-16  # m^2
 

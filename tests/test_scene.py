@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from resim.cloud_generators import DEFAULT_SMOOTHING_RATIO
-from resim.scene import (CoreyRelPerm, FaceBoundary, TableRelPerm, Well, load_case, read_case)
-from resim.reservoir_model import load_model
+from resim.meshless.generators import DEFAULT_SMOOTHING_RATIO
+from resim.scene.reader import (CoreyRelPerm, FaceBoundary, TableRelPerm, Well, load_case, read_case)
+from resim.scene.model import load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = sorted((ROOT / "cases").glob("*.toml"))

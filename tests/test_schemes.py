@@ -5,8 +5,8 @@ import pytest
 
 from resim import (DEFAULT_SCHEME, SCHEMES, PressureSystem, inclusion_lattice, lattice,
                    perturbed_lattice)
-from resim.boundary import parse_flux_boundary
-from resim.schemes import scheme_class
+from resim.pressure.boundary import parse_flux_boundary
+from resim.meshless.schemes import scheme_class
 
 import reference
 from manufactured import fitted_rate, on_face

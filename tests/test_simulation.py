@@ -8,9 +8,9 @@ import pytest
 import xarray as xr
 
 import resim
-from resim.impes import SimulationError
-from resim.scene import CoreyRelPerm, load_case
-from resim.simulation_setup import build_setup
+from resim.simulator.stepper import SimulationError
+from resim.scene.reader import CoreyRelPerm, load_case
+from resim.simulator.setup import build_setup
 
 CASES_DIR = Path(__file__).resolve().parents[1] / "cases"
 

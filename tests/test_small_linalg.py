@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from resim.small_linalg import (CONDITION_LIMIT, invert_in_place, robust_inverse,
+from resim.meshless.small_linalg import (CONDITION_LIMIT, invert_in_place, robust_inverse,
                                 symmetric_inverse_small)
 
 

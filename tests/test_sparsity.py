@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from resim import perturbed_lattice
-from resim.sparsity import locate_one_ring, one_ring_pattern, two_ring_pattern
+from resim.meshless.sparsity import locate_one_ring, one_ring_pattern, two_ring_pattern
 
 
 @pytest.fixture(scope="module")

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 import resim
-from resim import relperm as rp
-from resim.flux_recovery import recover_fluxes
-from resim.simulation_setup import face_conditions
-from resim.transport import advance, stable_step, transport_operator
+from resim.fluids import relperm as rp
+from resim.simulator.fluxes import recover_fluxes
+from resim.simulator.setup import face_conditions
+from resim.simulator.transport import advance, stable_step, transport_operator
 
 THICKNESS, POROSITY = 10.0, 0.2
 RATE = 2e-3                                   # [m^3/s]

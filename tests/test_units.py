@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from resim.units import (check_keys, check_range, read_choice, read_flag, read_integer,
+from resim.scene.units import (check_keys, check_range, read_choice, read_flag, read_integer,
                          read_quantities, read_quantity, to_si, to_si_array, unit_factor)
 
 DAY = 86400.0

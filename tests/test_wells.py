@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 import resim
-from resim.boundary import Dirichlet
-from resim.pressure_step import solve_pressure_step
-from resim.pressure_terms import PressureTerms
-from resim.scene import Well as WellSpec
-from resim.scene import load_case
-from resim.wells import BHP, RATE, SHUT, place_wells
+from resim.pressure.boundary import Dirichlet
+from resim.simulator.pressure_step import solve_pressure_step
+from resim.simulator.pressure_equation import PressureTerms
+from resim.scene.reader import Well as WellSpec
+from resim.scene.reader import load_case
+from resim.simulator.wells import BHP, RATE, SHUT, place_wells
 
 CASES_DIR = Path(__file__).resolve().parents[1] / "cases"
 

@@ -26,7 +26,7 @@ Hooks (an effect defines those it needs):
 ``terms`` lists what was built, for the NetCDF attributes and the CLI summary.
 """
 
-from ..scene_effects import CAPILLARITY, COMPRESSIBILITY, EFFECT_NAMES, GRAVITY, PRESSURE_DEPENDENCE
+from ..scene.effect_sections import CAPILLARITY, COMPRESSIBILITY, EFFECT_NAMES, GRAVITY, PRESSURE_DEPENDENCE
 
 BASE_TERMS = ("pressure:darcy", "transport:upwind")
 """Terms of the plain incompressible two-phase model, built for every scene."""

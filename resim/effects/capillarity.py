@@ -14,7 +14,7 @@ saturations before every sub-step, beside the CFL limit of the advection.
 
 import numpy as np
 
-from .. import capillary_pressure as cp
+from ..fluids import capillary_pressure as cp
 
 
 class Capillarity:

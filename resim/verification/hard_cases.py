@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..cloud_generators import cloud_from_points, distorted_lattice, lattice, perturbed_lattice
+from ..meshless.generators import cloud_from_points, distorted_lattice, lattice, perturbed_lattice
 from .convergence import TENSORS, fit_rate, schemes_for
 from .manufactured import rotated_tensor
 from .problems import (BOX_LENGTH, SEED_BASE, Problem, box_cloud, inclusion_problem,

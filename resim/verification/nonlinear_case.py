@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..cloud_generators import lattice
-from ..pressure import solve_pressure
+from ..meshless.generators import lattice
+from ..pressure.solve import solve_pressure
 
 NONLINEAR_SPACING = 1.0 / 20
 """Lattice spacing of case e on the unit square [m]."""

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..pressure_system import PressureSystem
+from ..pressure.system import PressureSystem
 from .manufactured import FIG1_CONSTANT, FIG1_LINEAR, FIG1_PRESSURE, FIG2_PRESSURE
 from .problems import BASE_SPACING, SEED_BASE, box_cloud, distance_to_box_boundary
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..cloud_generators import inclusion_lattice, lattice, perturbed_lattice
+from ..meshless.generators import inclusion_lattice, lattice, perturbed_lattice
 from .manufactured import InclusionSolution, SmoothSolution, constant_tensor_source
 
 BOX_LENGTH = 4.9

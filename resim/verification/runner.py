@@ -8,8 +8,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..cloud_generators import DEFAULT_SMOOTHING_RATIO
-from ..schemes import SCHEMES
+from ..meshless.generators import DEFAULT_SMOOTHING_RATIO
+from ..meshless.schemes import SCHEMES
 from . import hard_cases, nonlinear_case, plots, report_tables
 from .convergence import ConvergenceConfig, run_convergence
 from .paper_experiments import linear_operator_checks, quadratic_operator_checks

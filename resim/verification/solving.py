@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..pressure import solve_pressure
+from ..pressure.solve import solve_pressure
 
 SOLVER_OVERRIDES = {"tensor": "direct"}
 """Linear solver per scheme where ``auto`` does not work: AMG-preconditioned GMRES does not

@@ -28,8 +28,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .cloud_generators import lattice
-from .pressure import solve_pressure
+from ..meshless.generators import lattice
+from ..pressure.solve import solve_pressure
 
 INJECTOR, PRODUCER = "injector", "producer"
 RATE, BHP, SHUT = 0, 1, 2

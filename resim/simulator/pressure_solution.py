@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .pressure_step import solve_pressure_step, well_rates
-from .pressure_terms import PressureTerms
+from .pressure_equation import PressureTerms
 from .wells import BHP
 
 MAX_UPWIND_SOLVES = 4

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .linear_solvers import solve_linear
-from .nonlinear import newton, picard
+from ..pressure.linear_solvers import solve_linear
+from ..pressure.nonlinear import newton, picard
 from .wells import BHP, INJECTOR, RATE, SHUT
 
 MAX_CONTROL_ITERATIONS = 20

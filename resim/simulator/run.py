@@ -14,13 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from . import impes
-from .output import STEP_LIMITS, TimeSeriesWriter, open_results, read_last_state
+from .. import __version__
+from . import stepper as impes
+from ..io.netcdf import STEP_LIMITS, TimeSeriesWriter, open_results, read_last_state
 from .pressure_mode import run_pressure_only
-from .scene import load_case
+from ..scene.reader import load_case
 from .pressure_step import well_rates
-from .simulation_setup import build_setup
+from .setup import build_setup
 from .wells import INJECTOR
 
 SECONDS_PER_DAY = 86400.0

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .flux_recovery import recover_phase_fluxes
-from .linear_solvers import LinearSolverError
+from .fluxes import recover_phase_fluxes
+from ..pressure.linear_solvers import LinearSolverError
 from .phase_transport import advance_phases, phase_operator
 from .pressure_solution import solve_pressure
 from .transport import advance, cfl_rates, implicit_set, transport_operator

@@ -6,12 +6,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .boundary import parse_dirichlet, parse_flux_boundary
-from .cloud import Cloud
-from .cloud_generators import DEFAULT_SMOOTHING_RATIO, cloud_from_points
+from ..meshless.cloud import Cloud
+from ..meshless.generators import DEFAULT_SMOOTHING_RATIO, cloud_from_points
 from .linear_solvers import check_solver_name, solve_linear
-from .mobility import is_pressure_dependent, tensor_field
+from .tensor_field import is_pressure_dependent, tensor_field
 from .nonlinear import check_method, newton, picard
-from .pressure_system import PressureSystem
+from .system import PressureSystem
 
 
 @dataclass

@@ -23,7 +23,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from .linear_solvers import solve_linear
+from ..pressure.linear_solvers import solve_linear
 
 RECOVERY_TOLERANCE = 1e-9
 """Relative tolerance of the correction solve; the spanning-tree routing then makes the

@@ -11,16 +11,16 @@ import numpy as np
 
 from types import SimpleNamespace
 
-from . import relperm as rp
-from .boundary import Dirichlet, FluxBoundary
-from .effects import build_effects
-from .flux_recovery import RECOVERY_TOLERANCE
-from .linear_solvers import ReusedPreconditioner
-from .pressure_system import PressureSystem
+from ..fluids import relperm as rp
+from ..pressure.boundary import Dirichlet, FluxBoundary
+from ..effects import build_effects
+from .fluxes import RECOVERY_TOLERANCE
+from ..pressure.linear_solvers import ReusedPreconditioner
+from ..pressure.system import PressureSystem
 from .phase_transport import StepContext, pair_list
 from .transport import fractional_flow_table
-from .scene import check_drive, check_effect_numerics
-from .units import check_range
+from ..scene.reader import check_drive, check_effect_numerics
+from ..scene.units import check_range
 from .wells import place_wells
 
 PRESSURE_TOLERANCE = 1e-9

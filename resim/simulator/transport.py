@@ -31,7 +31,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from .uniform_table import table_lookup
+from ..fluids.tables import table_lookup
 
 IMPLICIT_GAIN = 8.0
 """Explicit step gain sought by the local implicit step (see module docstring)."""

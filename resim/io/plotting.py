@@ -20,7 +20,7 @@ import xarray as xr
 from matplotlib.figure import Figure
 from matplotlib.tri import Triangulation
 
-from .output import open_results
+from .netcdf import open_results
 
 SECONDS_PER_DAY = 86400.0
 PASCAL_PER_BAR = 1e5

@@ -59,7 +59,7 @@ from typing import ClassVar
 import numpy as np
 
 from .relperm import check_fraction, check_monotone, check_positive, table_column
-from .uniform_table import table_lookup  # noqa: F401  (the kernel twin of ``lookup``)
+from .tables import table_lookup  # noqa: F401  (the kernel twin of ``lookup``)
 
 DEFAULT_CAP_FACTOR = 100.0
 """Default ``max_pressure``: this times p_e (Brooks-Corey) or times 1 / alpha (van Genuchten)."""

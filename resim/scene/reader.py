@@ -24,11 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .linear_solvers import SOLVERS
-from .reservoir_model import LAYOUTS, Particles, ReservoirModel, check_particles, load_model
-from .scene_effects import (CAPILLARITY, COMPRESSIBILITY, GRAVITY, SECTIONS, EffectSpecs,
+from ..pressure.linear_solvers import SOLVERS
+from .model import LAYOUTS, Particles, ReservoirModel, check_particles, load_model
+from .effect_sections import (CAPILLARITY, COMPRESSIBILITY, GRAVITY, SECTIONS, EffectSpecs,
                             read_effects)
-from .schemes import SCHEMES
+from ..meshless.schemes import SCHEMES
 from .units import (check_keys, check_range, key_name, read_choice, read_flag, read_integer,
                     read_quantities, read_quantity, read_table, read_tables, read_text, to_si)
 
