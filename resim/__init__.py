@@ -1,5 +1,29 @@
-"""resim: reservoir simulation on particle clouds with the meshless MPFA of Lukyanov & Vuik (2017)."""
+"""resim: two-phase reservoir simulation on particle clouds with a meshless multi-point flux
+approximation of the pressure equation (Lukyanov & Vuik 2017, and resim's own schemes).
 
+The public API:
+
+=====================  =============================================================
+name                   what
+=====================  =============================================================
+``run``                run a case or scene file; NetCDF time series -> xarray Dataset
+``load_case``          read and validate a scene file into a :class:`Case`
+``Case``               the validated case (mutable dataclasses, SI values)
+``solve_pressure``     the pressure equation on any cloud (verification mode)
+``lattice`` ...        cloud generators: ``lattice``, ``perturbed_lattice``,
+                       ``distorted_lattice``, ``inclusion_lattice``, ``cloud_from_points``
+``RunSummary``         what a run did (returned by ``run(..., return_summary=True)``)
+``SimulationError``    a run that cannot continue (what it reported is kept)
+=====================  =============================================================
+
+Everything else is reached through the layer packages (``resim.meshless``,
+``resim.pressure``, ``resim.fluids``, ``resim.effects``, ``resim.scene``,
+``resim.simulator``, ``resim.io``, ``resim.verification``); ``docs/architecture.md`` maps
+them. Importing resim loads none of them and changes nothing in the host process: each
+name is imported on first use.
+"""
+
+from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
 
 try:
@@ -7,35 +31,31 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
 
-import hashlib
-import os
-from pathlib import Path
+_API = {
+    "run": "resim.simulator.run",
+    "load_case": "resim.scene.reader",
+    "Case": "resim.scene.case",
+    "solve_pressure": "resim.pressure.solve",
+    "lattice": "resim.meshless.generators",
+    "perturbed_lattice": "resim.meshless.generators",
+    "distorted_lattice": "resim.meshless.generators",
+    "inclusion_lattice": "resim.meshless.generators",
+    "cloud_from_points": "resim.meshless.generators",
+    "RunSummary": "resim.simulator.summary",
+    "SimulationError": "resim.simulator.errors",
+}
 
-from threadpoolctl import threadpool_limits
-
-
-def _numba_cache_directory():
-    digest = hashlib.sha1()
-    for path in sorted(Path(__file__).parent.rglob("*.py")):
-        digest.update(path.read_bytes())
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return str(base / "resim" / "numba" / digest.hexdigest()[:16])
-
-
-os.environ.setdefault("NUMBA_CACHE_DIR", _numba_cache_directory())
-_BLAS_LIMIT = threadpool_limits(limits=int(os.environ.get("RESIM_BLAS_THREADS", "1")),
-                                user_api="blas")
-
-from .meshless.cloud import Cloud, build_cloud  # noqa: E402
-from .meshless.generators import (cloud_from_points, distorted_lattice, inclusion_lattice, lattice,  # noqa: E402
-                                  perturbed_lattice)
-from .pressure.solve import PressureSolveInfo, solve_pressure  # noqa: E402
-from .pressure.system import PressureSystem  # noqa: E402
-from .meshless.schemes import DEFAULT_SCHEME, SCHEMES  # noqa: E402
-from .scene.reader import load_case  # noqa: E402
-from .simulator.run import run  # noqa: E402
+__all__ = [*_API, "__version__"]
 
 
-__all__ = ["Cloud", "build_cloud", "lattice", "perturbed_lattice", "distorted_lattice",
-           "inclusion_lattice", "cloud_from_points", "solve_pressure", "PressureSolveInfo",
-           "PressureSystem", "SCHEMES", "DEFAULT_SCHEME", "load_case", "run", "__version__"]
+def __getattr__(name):
+    if name not in _API:
+        raise AttributeError(f"module 'resim' has no attribute {name!r}; the public API is "
+                             f"{', '.join(_API)} (the rest lives in the layer packages)")
+    value = getattr(import_module(_API[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(__all__)

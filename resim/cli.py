@@ -18,6 +18,8 @@ import argparse
 import sys
 import time
 
+from . import numba_cache
+
 DEFAULT_VERIFY_OUTPUT = "outputs/verify"
 
 
@@ -75,8 +77,8 @@ def run(args):
     """Run ``resim run``; returns the exit code (1 when the case or the run fails)."""
     from pathlib import Path
 
-    from .simulator.stepper import SimulationError
     from .scene.reader import load_case
+    from .simulator.errors import SimulationError
     from .simulator.run import run as run_case
 
     try:
@@ -126,7 +128,9 @@ def plot(args):
         print(f"resim plot: no file {results}", file=sys.stderr)
         return 1
     directory = Path(args.output) if args.output else results.with_name(f"{results.stem}_plots")
-    times = None if args.times is None else [86400.0 * t for t in args.times]
+    from .constants import SECONDS_PER_DAY
+
+    times = None if args.times is None else [SECONDS_PER_DAY * t for t in args.times]
     paths = plot_results(results, directory, times=times)
     print(f"resim plot: {len(paths)} PNG files in {directory}")
     return 0
@@ -148,7 +152,12 @@ def build_parser():
 
 
 def main(argv=None):
-    """Entry point of the ``resim`` script; returns the exit code."""
+    """Entry point of the ``resim`` script; returns the exit code.
+
+    The command owns its process, so it keys numba's cache by resim's sources first
+    (:mod:`resim.numba_cache`) before anything compiled is imported.
+    """
+    numba_cache.configure()
     args = build_parser().parse_args(argv)
     return args.handler(args)
 

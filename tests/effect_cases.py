@@ -37,3 +37,9 @@ def scene(effects, spacing, end="10 day", report="5 day", **sections):
 
 def case_of(model, data):
     return read_case(data, model)
+
+
+def effect(setup, name):
+    """The built effect ``name`` of a set-up (tests look inside effects; the simulator never
+    asks for one by name)."""
+    return next(e for e in setup.effects.effects if e.name == name)

@@ -1,9 +1,9 @@
-"""Physical effects on demand: each module is one effect, built only when a scene names it.
+"""The effects layer: physics a scene may call for, each a plug-in built only when named.
 
-An effect contributes terms to the pressure equation and to the transport
-through a few optional hooks, and the stepper composes the ones that are active
-(:class:`ActiveEffects`); an effect that is absent is never built, so it runs no
-code and allocates nothing.
+An effect contributes terms to the pressure equation and to the transport through the
+hooks of :class:`resim.effects.base.Effect`; the stepper composes the active ones
+(:class:`ActiveEffects`) and never asks for an effect by name. An effect a scene does not
+name is never imported nor built, so it runs no code and allocates nothing.
 
 ===================  =========================================  ===============================
 effect               pressure equation                          transport
@@ -14,30 +14,66 @@ compressibility      accumulation phi c_t dp/dt                 phase expansion
 pressure-dependence  k(p), mu(p): nonlinear (Newton / Picard)   --
 ===================  =========================================  ===============================
 
-Hooks (an effect defines those it needs):
+Adding an effect: a module here with an :class:`~resim.effects.base.Effect` subclass (its
+``name``, ``schema`` and ``Parameters``, and the hooks it needs), one entry in
+:data:`REGISTRY`, and a step-limit code in :data:`STEP_LIMIT_CODES` if it limits the step.
 
-* ``potential_shifts(saturation) -> (water (N,), oil (N,))`` [Pa]: the phase potentials are
-  Phi_a = p - shift_a; any effect with shifts puts the pressure equation in phase form;
-* ``step_rates(context) -> (N,)`` [1/s]: the effect's share of the explicit step limit
-  (dt <= cfl / sum of the rates at every particle);
-* compressibility and pressure dependence are used by name (``effects.compressibility``,
-  ``effects.pressure_dependence``): they change the pressure equation itself.
-
-``terms`` lists what was built, for the NetCDF attributes and the CLI summary.
+May import :mod:`resim.fluids`, :mod:`resim.constants` and the standard scientific stack.
 """
 
-from ..scene.effect_sections import CAPILLARITY, COMPRESSIBILITY, EFFECT_NAMES, GRAVITY, PRESSURE_DEPENDENCE
+from importlib import import_module
+
+REGISTRY = {
+    "gravity": ("gravity", "Gravity"),
+    "capillarity": ("capillarity", "Capillarity"),
+    "compressibility": ("compressibility", "Compressibility"),
+    "pressure-dependence": ("pressure_dependence", "PressureDependence"),
+}
+"""Effect name -> (module, class) of every effect, in the order a scene lists them."""
+
+EFFECT_NAMES = tuple(REGISTRY)
+
+ADVECTION = "advection"
+"""Name of the CFL limit of the total-flux advection."""
+
+STEP_LIMIT_CODES = {"report": 0, "max_step": 0, "pressure step": 0, ADVECTION: 1,
+                    "gravity": 2, "capillarity": 3}
+"""What limited a transport step -> its code in the output (0: the schedule or max_step)."""
 
 BASE_TERMS = ("pressure:darcy", "transport:upwind")
 """Terms of the plain incompressible two-phase model, built for every scene."""
 
 
+def effect_class(name):
+    """The :class:`~resim.effects.base.Effect` subclass of effect ``name`` (imported now)."""
+    if name not in REGISTRY:
+        raise ValueError(f"unknown effect {name!r}; available: "
+                         f"{', '.join(map(repr, EFFECT_NAMES))}")
+    module, cls = REGISTRY[name]
+    return getattr(import_module(f"{__name__}.{module}"), cls)
+
+
+def section_names():
+    """{scene section: effect name} of every registered effect."""
+    return {name.replace("-", "_"): name for name in EFFECT_NAMES}
+
+
+def effect_taking(key):
+    """Name of the effect with a parameter ``key`` (e.g. "water_density"), or None."""
+    for name in EFFECT_NAMES:
+        cls = effect_class(name)
+        keys = {p.key for p in cls.schema} | {p.key for group in cls.variants.values()
+                                               for p in group}
+        if key in keys:
+            return name
+    return None
+
+
 class ActiveEffects:
-    """The effects a scene calls for, built in the scene's order (see module docstring)."""
+    """The effects a run calls for, built in the scene's order; every hook composed."""
 
     def __init__(self, effects, mode="two-phase"):
         self.effects = list(effects)
-        self.by_name = {effect.name: effect for effect in self.effects}
         self.mode = mode
 
     @property
@@ -53,61 +89,97 @@ class ActiveEffects:
         return terms
 
     @property
-    def gravity(self):
-        return self.by_name.get(GRAVITY)
-
-    @property
-    def capillarity(self):
-        return self.by_name.get(CAPILLARITY)
-
-    @property
-    def compressibility(self):
-        return self.by_name.get(COMPRESSIBILITY)
-
-    @property
-    def pressure_dependence(self):
-        return self.by_name.get(PRESSURE_DEPENDENCE)
-
-    @property
     def phase_form(self):
-        """True if some effect shifts the phase potentials (gravity, capillarity)."""
-        return any(hasattr(effect, "potential_shifts") for effect in self.effects)
+        """True if some effect shifts the phase potentials (the pressure equation in phase form)."""
+        return any(effect.shifts_potentials for effect in self.effects)
+
+    @property
+    def shifts_depend_on_saturation(self):
+        """True if a potential shift changes with the saturation (capillary pressure)."""
+        return any(effect.shifts_depend_on_saturation for effect in self.effects)
+
+    @property
+    def time_dependent(self):
+        """True if the pressure is a state integrated in time (backward-Euler pressure steps)."""
+        return any(effect.time_dependent for effect in self.effects)
+
+    @property
+    def nonlinear_method(self):
+        """"newton" or "picard" if an effect makes the pressure equation nonlinear, else None."""
+        methods = [effect.nonlinear_method for effect in self.effects if effect.nonlinear_method]
+        return methods[0] if methods else None
+
+    @property
+    def stepping(self):
+        """The effects with an explicit step limit of their own."""
+        return [effect for effect in self.effects if effect.step_limit]
+
+    @property
+    def saturation_dependent_limit(self):
+        """True if a step limit must be re-evaluated before every sub-step."""
+        return any(effect.saturation_dependent_limit for effect in self.effects)
 
     def potential_shifts(self, saturation):
-        """(water (N,), oil (N,)) [Pa]: Phi_w = p - water, Phi_o = p - oil."""
+        """(water, oil) [Pa] (N,) or 0.0: Phi_w = p - water, Phi_o = p - oil."""
         water = oil = 0.0
         for effect in self.effects:
-            if hasattr(effect, "potential_shifts"):
-                shift_w, shift_o = effect.potential_shifts(saturation)
-                water, oil = water + shift_w, oil + shift_o
+            shifts = effect.potential_shifts(saturation)
+            if shifts is not None:
+                water, oil = water + shifts[0], oil + shifts[1]
         return water, oil
 
-    def stepping_effects(self):
-        """The effects with a step limit of their own."""
-        return [effect for effect in self.effects if hasattr(effect, "step_rates")]
+    def accumulation(self, saturation, dt):
+        """(N,) [1/(Pa s)] or None: the diagonal of a backward-Euler pressure step dt [s]."""
+        return _sum(effect.accumulation(saturation, dt) for effect in self.effects)
+
+    def mobility_factor(self, pressure):
+        """(N,) factor of the total mobility at pressure (N,) [Pa], or None (factor 1)."""
+        factor = None
+        for effect in self.effects:
+            value = effect.mobility_factor(pressure)
+            if value is not None:
+                factor = value if factor is None else factor * value
+        return factor
+
+    def hydrostatic_head(self, particles, saturation):
+        """(N,) [Pa] the head below the shallowest of ``particles``, or None."""
+        return _sum(effect.hydrostatic_head(particles, saturation) for effect in self.effects)
+
+    def expansion(self, pore_volume, saturation, pressure_rate):
+        """(water, total) (N,) [m^3/s] released at dp/dt (N,) [Pa/s], or None."""
+        parts = [effect.expansion(pore_volume, saturation, pressure_rate)
+                 for effect in self.effects]
+        parts = [part for part in parts if part is not None]
+        if not parts:
+            return None
+        return sum(part[0] for part in parts), sum(part[1] for part in parts)
+
+    def saturation_range(self, lowest, highest):
+        """The accepted water saturations, the mobile range widened by the effects."""
+        for effect in self.effects:
+            lowest, highest = effect.saturation_range(lowest, highest)
+        return lowest, highest
+
+    def step_rates(self, pairs, pore_volume, saturation):
+        """{step limit name: (N,) rate [1/s]} of every effect that limits the step."""
+        return {effect.step_limit: effect.step_rates(pairs, pore_volume, saturation)
+                for effect in self.stepping}
 
 
-def build_effects(specs, context, mode="two-phase"):
-    """:class:`ActiveEffects` of the scene's :class:`resim.scene_effects.EffectSpecs`.
-
-    context: what the effects are built on (cloud, rock, relperm, viscosities), see
-    :mod:`resim.simulation_setup`. Only the named effects' modules are imported.
-    """
-    built = []
-    for name in specs.names:
-        if name == GRAVITY:
-            from .gravity import Gravity
-            built.append(Gravity(specs.gravity, context))
-        elif name == CAPILLARITY:
-            from .capillarity import Capillarity
-            built.append(Capillarity(specs.capillarity, context))
-        elif name == COMPRESSIBILITY:
-            from .compressibility import Compressibility
-            built.append(Compressibility(specs.compressibility, context))
-        elif name == PRESSURE_DEPENDENCE:
-            from .pressure_dependence import PressureDependentMobility
-            built.append(PressureDependentMobility(specs.pressure_dependence))
-    return ActiveEffects(built, mode)
+def _sum(values):
+    total = None
+    for value in values:
+        if value is not None:
+            total = value if total is None else total + value
+    return total
 
 
-__all__ = ["ActiveEffects", "build_effects", "BASE_TERMS", "EFFECT_NAMES"]
+def build_effects(parameters, context, mode="two-phase"):
+    """:class:`ActiveEffects` of a case's effects ({name: parameters}, in the scene's order)
+    on an :class:`~resim.effects.base.EffectContext`; only the named effects are imported."""
+    return ActiveEffects([effect_class(name)(values, context)
+                          for name, values in parameters.items()], mode)
+
+
+__all__ = ["ActiveEffects", "build_effects", "effect_class", "EFFECT_NAMES", "REGISTRY",
+           "BASE_TERMS", "ADVECTION", "STEP_LIMIT_CODES", "section_names", "effect_taking"]

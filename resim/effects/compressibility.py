@@ -15,15 +15,48 @@ declines linearly, dp_avg/dt = -Q / (c_t PV), and a well in a large reservoir
 follows the line-source (Theis) solution while it is infinite acting.
 """
 
+from dataclasses import dataclass
 
-class Compressibility:
-    """The compressibility effect of a scene's [compressibility] section (arrays (N,))."""
+from .base import Effect, Parameter
+
+
+@dataclass
+class CompressibilityParameters:
+    """Rock, water and oil compressibilities [1/Pa] (constant; the equations are first order
+    in c (p - p_initial), the model's porosity that at the initial pressure)."""
+
+    rock: float
+    water: float
+    oil: float
+
+    def validate(self, where="compressibility"):
+        """Raise ValueError when every compressibility is zero."""
+        if self.rock + self.water + self.oil <= 0.0:
+            raise ValueError(f"{where}: rock, water and oil compressibilities are all zero; give "
+                             "at least one positive value or remove the effect")
+
+
+class Compressibility(Effect):
+    """The compressibility effect (arrays (N,))."""
 
     name = "compressibility"
     terms = ("pressure:accumulation", "transport:expansion")
+    schema = tuple(Parameter(key, "compressibility", lower=0.0, upper=1e-6)
+                   for key in ("rock", "water", "oil"))
+    Parameters = CompressibilityParameters
+    stores_fluid = True
+    time_dependent = True
 
-    def __init__(self, spec, context):
-        self.rock, self.water, self.oil = spec.rock, spec.water, spec.oil
+    @classmethod
+    def check_numerics(cls, numerics, mode, where="numerics"):
+        if not numerics.pressure_interval:
+            raise ValueError(f"{where}.pressure_interval: the compressibility effect needs the "
+                             "time step of its pressure equation; give pressure_interval, "
+                             "e.g. '1 day'")
+
+    def __init__(self, parameters, context):
+        super().__init__(parameters, context)
+        self.rock, self.water, self.oil = parameters.rock, parameters.water, parameters.oil
         self.porosity = context.porosity
 
     def total_compressibility(self, saturation):
@@ -34,10 +67,12 @@ class Compressibility:
         """phi c_t / dt (N,) [1/(Pa s)]: the diagonal added per unit bulk volume."""
         return self.porosity * self.total_compressibility(saturation) / dt
 
-    def water_expansion(self, pore_volume, pressure_rate):
-        """PV (c_r + c_w) dp/dt (N,) [m^3/s]: the water term -(that) S_w of PV dS_w/dt."""
-        return pore_volume * (self.rock + self.water) * pressure_rate
+    def expansion(self, pore_volume, saturation, pressure_rate):
+        """(PV (c_r + c_w) dp/dt, PV c_t dp/dt) (N,) [m^3/s]: the water term -(first) S_w of
+        PV dS_w/dt, and the volume the particle takes up by compression."""
+        return (pore_volume * (self.rock + self.water) * pressure_rate,
+                pore_volume * self.total_compressibility(saturation) * pressure_rate)
 
-    def total_expansion(self, pore_volume, saturation, pressure_rate):
-        """PV c_t dp/dt (N,) [m^3/s]: volume the particle takes up by compression."""
-        return pore_volume * self.total_compressibility(saturation) * pressure_rate
+    def saturation_range(self, lowest, highest):
+        """[0, 1]: the expansion of the connate water moves S_w past S_wc legitimately."""
+        return 0.0, 1.0

@@ -58,26 +58,20 @@ from typing import ClassVar
 
 import numpy as np
 
-from .relperm import check_fraction, check_monotone, check_positive, table_column
-from .tables import table_lookup  # noqa: F401  (the kernel twin of ``lookup``)
+from ..constants import SATURATION_TABLE_POINTS
+from .tables import uniform_table
+from .validation import check_end_points, check_monotone, check_positive, table_column
 
 DEFAULT_CAP_FACTOR = 100.0
 """Default ``max_pressure``: this times p_e (Brooks-Corey) or times 1 / alpha (van Genuchten)."""
-
-TABLE_POINTS = 4097
-"""Default number of saturations of a capillary diffusion table."""
-
 
 # ----------------------------------------------------------------------------- validation
 
 def _check_end_points(curve):
     """Validate and store ``curve.swc``, ``curve.sor`` (fractions with swc + sor < 1)."""
-    for name in ("swc", "sor"):
-        object.__setattr__(curve, name, check_fraction(name, getattr(curve, name)))
-    if not curve.swc + curve.sor < 1:
-        raise ValueError(f"swc + sor must be < 1 (a mobile saturation range must remain); "
-                         f"got swc={curve.swc!r}, sor={curve.sor!r}, "
-                         f"swc + sor={curve.swc + curve.sor!r}")
+    swc, sor = check_end_points(curve.swc, curve.sor)
+    object.__setattr__(curve, "swc", swc)
+    object.__setattr__(curve, "sor", sor)
 
 
 def _check_cap(curve, default, lowest, lowest_name):
@@ -335,14 +329,14 @@ def _check_table(sw, pc):
 # ----------------------------------------------------------------------------- diffusion table
 
 def capillary_diffusion_table(curve, water_mobility, oil_mobility, lowest, highest,
-                              points=TABLE_POINTS):
+                              points=SATURATION_TABLE_POINTS):
     """(saturations (points,) [-], D (points,) [1/s]) on a uniform grid of [lowest, highest].
 
     D(S) = lambda_w lambda_o / (lambda_w + lambda_o) |dp_c / dS_w| with the mobilities
     ``water_mobility(sw)``, ``oil_mobility(sw)`` (callables returning (N,) [1/(Pa s)]) and
     ``curve.derivative`` [Pa]; D = 0 where lambda_w lambda_o = 0 (including 0/0).
     """
-    saturations = _diffusion_grid(lowest, highest, points)
+    saturations, _ = uniform_table(np.zeros_like, lowest, highest, points)
     lam_w = _mobility("water_mobility", water_mobility, saturations)
     lam_o = _mobility("oil_mobility", oil_mobility, saturations)
     product = lam_w * lam_o
@@ -352,29 +346,9 @@ def capillary_diffusion_table(curve, water_mobility, oil_mobility, lowest, highe
     return saturations, np.where(moving, weight * slope, 0.0)
 
 
-def _diffusion_grid(lowest, highest, points):
-    lowest, highest = float(lowest), float(highest)
-    if not (np.isfinite(lowest) and np.isfinite(highest) and lowest < highest):
-        raise ValueError(f"lowest and highest must be finite with lowest < highest; got "
-                         f"lowest={lowest!r}, highest={highest!r}")
-    if int(points) != points or points < 2:
-        raise ValueError(f"points must be an integer >= 2; got {points!r}")
-    return np.linspace(lowest, highest, int(points))
-
-
 def _mobility(name, mobility, saturations):
     values = np.broadcast_to(_as_float(mobility(saturations)), saturations.shape)
     if not (np.isfinite(values).all() and (values >= 0).all()):
         raise ValueError(f"{name} must return finite values >= 0 [1/(Pa s)]; got values from "
                          f"{values.min()!r} to {values.max()!r}")
     return values
-
-
-def lookup(table, saturation):
-    """Table values (N,) at saturations (N,) [-]; ``table`` = (table_s (K,), table_v (K,)).
-
-    Linear interpolation, constant beyond the table ends (the numpy twin of
-    :func:`table_lookup`).
-    """
-    table_s, table_v = table
-    return np.interp(_as_float(saturation), table_s, table_v)

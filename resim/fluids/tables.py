@@ -1,6 +1,33 @@
-"""Values of a function tabulated on a uniform grid, for numba kernels."""
+"""Functions of the water saturation tabulated on a uniform grid: built in numpy, read in numba.
+
+A table is ``(saturations (K,), values (K,))`` on K uniform points of an interval,
+:data:`resim.constants.SATURATION_TABLE_POINTS` by default. :func:`table_lookup` is the
+numba kernel (scalar in, scalar out), :func:`lookup` its vectorised numpy twin; both
+interpolate linearly and hold the end values beyond the ends.
+"""
 
 import numba
+import numpy as np
+
+from ..constants import SATURATION_TABLE_POINTS
+
+
+def uniform_table(function, lowest, highest, points=SATURATION_TABLE_POINTS):
+    """(saturations (points,), function(saturations) (points,)) on [lowest, highest]."""
+    lowest, highest = float(lowest), float(highest)
+    if not (np.isfinite(lowest) and np.isfinite(highest) and lowest < highest):
+        raise ValueError(f"lowest and highest must be finite with lowest < highest; got "
+                         f"lowest={lowest!r}, highest={highest!r}")
+    if int(points) != points or points < 2:
+        raise ValueError(f"points must be an integer >= 2; got {points!r}")
+    saturations = np.linspace(lowest, highest, int(points))
+    return saturations, np.asarray(function(saturations), dtype=float)
+
+
+def lookup(table, saturation):
+    """Table values (N,) at saturations (N,) [-]; ``table`` = (table_s (K,), table_v (K,))."""
+    table_s, table_v = table
+    return np.interp(np.asarray(saturation, dtype=float), table_s, table_v)
 
 
 @numba.njit(cache=True)

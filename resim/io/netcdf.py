@@ -96,29 +96,24 @@ RECORD_VARIABLES = {
         "1", "nonlinear iterations of the latest pressure update", "i8"),
     "water_released": _scalar("m3", "water released by expansion and pore compaction since the "
                                     "start (compressible runs; 0 otherwise)"),
-    "limiting_effect": _scalar("1", "what limited the latest transport step (0 report time, "
-                                    "max_step or compressible pressure step, 1 advection CFL, "
-                                    "2 gravity, 3 capillary diffusion)",
-                               "i4"),
+    "limiting_effect": _scalar("1", "what limited the latest transport step (codes in the "
+                                    "flag_values and flag_meanings attributes)", "i4"),
 }
 """Every variable a record may give, by name."""
 
 WELL_CONTROLS = {"rate": 0, "bhp": 1, "shut": 2}
 """Codes of ``well_control``."""
 
-STEP_LIMITS = {"report": 0, "max_step": 0, "pressure step": 0, "advection": 1, "gravity": 2,
-               "capillarity": 3}
-"""Codes of ``limiting_effect``."""
-
 STATIC_VARIABLES = {
-    "volume": VariableSpec(("particle",), "m{dimension}", "particle volume"),
-    "pore_volume": VariableSpec(("particle",), "m{dimension}", "particle pore volume"),
+    "volume": VariableSpec(("particle",), "m3", "particle bulk volume"),
+    "pore_volume": VariableSpec(("particle",), "m3", "particle pore volume"),
     "porosity": VariableSpec(("particle",), "1", "porosity"),
     "permeability": VariableSpec(("particle",), "m2", "permeability (isotropic or trace / d)"),
     "region": VariableSpec(("particle",), "1", "material region label", "i4"),
     "initial_water_saturation": VariableSpec(("particle",), "1", "initial water saturation"),
 }
-"""Static per-particle arrays a writer may store, by name; units use the cloud's dimension."""
+"""Static per-particle arrays a writer may store, by name (volumes are m3 in 2D too: a 2D
+model's particles carry its thickness)."""
 
 TIME_SPEC = VariableSpec(("time",), "s", "time since the start of the simulation")
 WELL_SPEC = VariableSpec(("well",), "", "well name", "str")
@@ -134,22 +129,24 @@ class TimeSeriesWriter:
     """Appends one record per report time to a NetCDF file (see the module docstring).
 
     ``TimeSeriesWriter(path, particle_positions (N, d) [m], well_names (W,), global_attrs,
-    particle_attrs)`` creates the file; ``particle_attrs`` maps names of
-    :data:`STATIC_VARIABLES` to (N,) arrays; ``global_attrs`` values are stored as strings.
-    An existing file is only replaced with ``overwrite=True``; continue one with
-    :meth:`reopen`.
+    particle_attrs, variable_attrs)`` creates the file; ``particle_attrs`` maps names of
+    :data:`STATIC_VARIABLES` to (N,) arrays; ``global_attrs`` values are stored as strings;
+    ``variable_attrs`` maps record variable names to more attributes (e.g. the CF
+    ``flag_values`` and ``flag_meanings`` of a code). An existing file is only replaced with
+    ``overwrite=True``; continue one with :meth:`reopen`.
     """
 
     def __init__(self, path, particle_positions, well_names, global_attrs=None,
-                 particle_attrs=None, overwrite=False):
+                 particle_attrs=None, overwrite=False, variable_attrs=None):
         positions = _check_positions(particle_positions)
         names = _check_well_names(well_names)
         statics = _check_particle_attrs(particle_attrs or {}, positions.shape[0])
         attrs = _check_global_attrs(global_attrs or {})
+        extra = _check_variable_attrs(variable_attrs or {})
         if os.path.exists(path) and not overwrite:
             raise FileExistsError(f"output file {path!s} exists; pass overwrite=True to replace "
                                   "it or use TimeSeriesWriter.reopen(path) to append to it")
-        _create_file(path, positions, names, statics, attrs)
+        _create_file(path, positions, names, statics, attrs, extra)
         self._set_layout(path, positions.shape[0], len(names))
 
     @classmethod
@@ -202,7 +199,7 @@ def _open(path, mode):
                       "holds it open (e.g. an xarray dataset), close that first") from error
 
 
-def _create_file(path, positions, names, statics, attrs):
+def _create_file(path, positions, names, statics, attrs, extra):
     n_particles, dimension = positions.shape
     with h5netcdf.File(path, "w") as f:
         f.dimensions = {"time": None, "particle": n_particles, "well": len(names)}
@@ -216,7 +213,8 @@ def _create_file(path, positions, names, statics, attrs):
         for name, values in statics.items():
             _create_variable(f, name, STATIC_VARIABLES[name], dimension)[:] = values
         for name, spec in RECORD_VARIABLES.items():
-            _create_variable(f, name, spec, dimension)
+            variable = _create_variable(f, name, spec, dimension)
+            variable.attrs.update(extra.get(name, {}))
         f.flush()
 
 
@@ -260,6 +258,14 @@ def _check_particle_attrs(particle_attrs, n_particles):
                              f"{sorted(STATIC_VARIABLES)}")
         checked[name] = _check_shape(name, values, (n_particles,), STATIC_VARIABLES[name])
     return checked
+
+
+def _check_variable_attrs(variable_attrs):
+    unknown = sorted(set(variable_attrs) - set(RECORD_VARIABLES))
+    if unknown:
+        raise ValueError(f"variable attributes for unknown record variables {unknown}; valid "
+                         f"names: {sorted(RECORD_VARIABLES)}")
+    return variable_attrs
 
 
 def _check_global_attrs(global_attrs):
@@ -349,15 +355,3 @@ def _complete_records(f):
     times = np.asarray(f.variables["time"][:])
     finite = np.flatnonzero(np.isfinite(times))
     return int(finite[-1]) + 1 if finite.size else 0
-
-
-def truncate_after(path, time_seconds):
-    """Drop the records later than ``time_seconds`` [s]; returns the records kept."""
-    time_seconds = _check_time(time_seconds)
-    with _open(path, "a") as f:
-        _check_is_time_series(f, path)
-        times = np.asarray(f.variables["time"][:])
-        kept = int(np.count_nonzero(np.isfinite(times) & (times <= time_seconds)))
-        f.resize_dimension("time", kept)
-        f.flush()
-    return kept

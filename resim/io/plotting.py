@@ -20,10 +20,9 @@ import xarray as xr
 from matplotlib.figure import Figure
 from matplotlib.tri import Triangulation
 
+from ..constants import PASCAL_PER_BAR, SECONDS_PER_DAY
 from .netcdf import open_results
 
-SECONDS_PER_DAY = 86400.0
-PASCAL_PER_BAR = 1e5
 MAP_LEVELS = 21
 DPI = 110
 

@@ -9,7 +9,7 @@ The normalisation constants are ``Xi_1 = 2/3`` (the paper prints 3/2, a typo),
 ``Xi_2 = 10/(7 pi)`` and ``Xi_3 = 1/pi``, so that ``W`` integrates to one.
 
 The kernel gradient is taken with respect to ``r_I`` of ``W(|r_I - r_J|, h)``
-(``../shared/NUMERICS.md``): ``grad W = F_IJ * (r_J - r_I)`` with the
+(``docs/numerics.md``): ``grad W = F_IJ * (r_J - r_I)`` with the
 non-negative pair factor ``F_IJ = -W'(r) / r`` returned by :func:`pair_factor`.
 All functions are numba kernels on scalars, usable from other kernels.
 """

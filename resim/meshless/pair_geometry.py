@@ -1,4 +1,4 @@
-"""Mobility-independent pair geometry of a cloud, eqs. (4)-(9), computed once.
+"""Coefficient-independent pair geometry of a cloud, eqs. (4)-(9), computed once.
 
 For particle I and neighbour J (x_IJ = r_J - r_I, pair factor F_IJ = -W'/r):
 

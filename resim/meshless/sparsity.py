@@ -2,7 +2,7 @@
 
 A pattern is a CSR structure ``(indptr (N+1,), indices (nnz,))`` with sorted
 column indices. Schemes refill only the values (``data (nnz,)``) when the
-mobility changes.
+coefficient tensor changes.
 
 * one-ring: row I holds I and its neighbours (the Brookshaw and
   transmissibility schemes);

@@ -41,14 +41,6 @@ class FluxBoundary:
     def rows(self):
         return np.flatnonzero(self.mask)
 
-    def first_moment_targets(self, tensor):
-        """(N, d) targets b_I = -(A_I/V_I) M_I n_I of the balance rows (zero elsewhere)."""
-        targets = np.zeros(self.normals.shape)
-        rows = self.rows
-        targets[rows] = -self.area_per_volume[rows, None] * np.einsum(
-            "kab,kb->ka", tensor[rows], self.normals[rows])
-        return targets
-
     def rhs_terms(self):
         """(N,) boundary contribution (A_I/V_I) q_I to the right-hand side of each row."""
         return self.area_per_volume * self.flux

@@ -1,17 +1,18 @@
-"""Pressure-only mode: ``solve_pressure``, the verification mode's public contract."""
+"""``solve_pressure``: the pressure equation on a cloud, the verification mode's public contract."""
 
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .boundary import parse_dirichlet, parse_flux_boundary
 from ..meshless.cloud import Cloud
 from ..meshless.generators import DEFAULT_SMOOTHING_RATIO, cloud_from_points
+from .boundary import parse_dirichlet, parse_flux_boundary
 from .linear_solvers import check_solver_name, solve_linear
-from .tensor_field import is_pressure_dependent, tensor_field
 from .nonlinear import check_method, newton, picard
 from .system import PressureSystem
+from .tensor_field import is_pressure_dependent, tensor_field
+from .threads import limited_blas
 
 
 @dataclass
@@ -58,6 +59,14 @@ def solve_pressure(points, mobility, *, dirichlet=None, neumann=None, source=Non
     """
     check_solver_name(solver)
     check_method(nonlinear)
+    with limited_blas():
+        pressure, info = _solve(points, mobility, dirichlet, neumann, source, scheme, smoothing,
+                                volumes, solver, nonlinear, rtol, initial)
+    return (pressure, info) if return_info else pressure
+
+
+def _solve(points, mobility, dirichlet, neumann, source, scheme, smoothing, volumes, solver,
+           nonlinear, rtol, initial):
     start = time.perf_counter()
     cloud = _cloud(points, smoothing, volumes, neumann)
     n = cloud.n_particles
@@ -73,7 +82,7 @@ def solve_pressure(points, mobility, *, dirichlet=None, neumann=None, source=Non
     else:
         pressure = _solve_linear(system, tensor_field(mobility, cloud.points), source, solver,
                                  rtol, info)
-    return (pressure, info) if return_info else pressure
+    return pressure, info
 
 
 def _solve_linear(system, tensor, source, solver, rtol, info):

@@ -11,9 +11,9 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from ..meshless.schemes import scheme_class
 from .boundary import Dirichlet, FluxBoundary
 from .tensor_field import check_isotropic
-from ..meshless.schemes import scheme_class
 
 DEGENERATE_ROW = 1e-8
 """A row whose diagonal is below this fraction of the median diagonal has degenerated."""

@@ -27,7 +27,8 @@ import numpy as np
 from ..meshless.generators import DEFAULT_SMOOTHING_RATIO, inclusion_lattice, lattice, perturbed_lattice
 from .property_fields import (PERMEABILITY_TYPES, POROSITY_TYPES, ConstantField, InclusionField,
                               isotropic_tensors, read_field)
-from .units import check_keys, check_range, read_quantities, read_quantity, read_table, read_text
+from .toml_values import (check_keys, check_range, read_quantities, read_quantity, read_table,
+                          read_text)
 
 LAYOUTS = ("cell", "vertex")
 DEFAULT_THICKNESS = 1.0
@@ -132,6 +133,11 @@ class ReservoirModel:
                                      layout=particles.layout)
         return lattice(lower, upper, particles.spacing, smoothing_ratio=particles.smoothing,
                        layout=particles.layout)
+
+    def build(self, particles):
+        """(cloud, rock) of the model for a :class:`Particles` recipe."""
+        cloud = self.build_cloud(particles)
+        return cloud, self.rock(cloud)
 
     def rock(self, cloud):
         """:class:`Rock` of the model at the particles of ``cloud``."""

@@ -28,8 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .units import (REQUIRED, check_keys, check_range, key_name, read_choice, read_integer,
-                    read_quantities, read_quantity, read_text, to_si, unit_factor)
+from .toml_values import (REQUIRED, check_keys, check_range, key_name, read_choice, read_integer,
+                          read_quantities, read_quantity, read_text)
+from .units import to_si, unit_factor
 
 COVARIANCE_CUTOFF = 5.0
 """The random field is padded by this many correlation lengths (exp(-25) ~ 1e-11)."""

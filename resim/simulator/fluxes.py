@@ -1,8 +1,8 @@
 """Conservative particle-to-particle fluxes from a meshless pressure solution.
 
 The meshless operator is not a flux form: ``V_I S_IJ != V_J S_JI`` in general,
-so the pair fluxes it implies are not antisymmetric. Following
-``../shared/NUMERICS.md`` (last section) the fluxes are recovered in two steps:
+so the pair fluxes it implies are not antisymmetric. The fluxes are recovered in
+steps (``docs/numerics.md``, "What the transport needs from the pressure operator"):
 
 1. the antisymmetric part ``F0_IJ = W_IJ (p_J - p_I)`` with
    ``W = (V S + (V S)^T) / 2`` off the diagonal (V: bulk volumes, S: system matrix);

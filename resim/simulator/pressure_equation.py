@@ -20,7 +20,7 @@ interface of a fully segregated column) keeps :data:`PAIR_FLOOR` of its mean
 mobility, so the pressure stays determined. The phase form needs a scheme in
 transmissibility form (``consistent``). Compressibility adds ``phi c_t / dt`` to the
 diagonal and ``phi c_t / dt p_n`` to the source; pressure dependence multiplies
-every mobility by ``factor(p)`` (:mod:`resim.effects.pressure_dependence`).
+every mobility by ``factor(p)`` (the effects' ``mobility_factor``).
 Sources are per unit bulk volume [1/s], S in [1/(Pa s)].
 """
 
@@ -46,8 +46,10 @@ class AssembledPressure:
 class PressureTerms:
     """Operator pieces of one pressure update (see module docstring).
 
-    saturation, lam_w, lam_o: (N,) [-], [1/(Pa s)]; old_pressure (N,) [Pa] and dt [s]:
-    the backward-Euler step of a compressible run (None otherwise); previous_pressure
+    system: the :class:`resim.pressure.system.PressureSystem`; permeability (N, d, d) [m^2];
+    effects: the run's :class:`resim.effects.ActiveEffects`; saturation, lam_w, lam_o: (N,)
+    [-], [1/(Pa s)]; old_pressure (N,) [Pa] and dt [s]: the backward-Euler step of a
+    time-dependent run (None otherwise); previous_pressure
     (N,) [Pa]: the last solution, whose phase potentials choose the upwind particles of
     the phase form (None: the hydrostatic reference below).
 
@@ -58,15 +60,15 @@ class PressureTerms:
     number of the system.
     """
 
-    def __init__(self, setup, saturation, lam_w, lam_o, old_pressure=None, dt=None,
-                 previous_pressure=None):
-        self.system, self.permeability = setup.system, setup.permeability
+    def __init__(self, system, permeability, effects, saturation, lam_w, lam_o, old_pressure=None,
+                 dt=None, previous_pressure=None):
+        self.system, self.permeability = system, permeability
         self.total_mobility = lam_w + lam_o
         n = saturation.size
-        self.phase_form = setup.effects.phase_form
+        self.phase_form = effects.phase_form
         if self.phase_form:
             self.mobilities = [lam_w, lam_o]
-            shifts = setup.effects.potential_shifts(saturation)
+            shifts = effects.potential_shifts(saturation)
             self.shifts = [np.broadcast_to(np.asarray(s, dtype=float), (n,)) for s in shifts]
             hydrostatic = (lam_w * self.shifts[0] + lam_o * self.shifts[1]) / self.total_mobility
             directions = hydrostatic if previous_pressure is None else previous_pressure
@@ -75,12 +77,10 @@ class PressureTerms:
                 for shift, mobility in zip(self.shifts, self.mobilities)]
         else:
             self.mobilities, self.shifts = [self.total_mobility], [None]
-        self.accumulation = None
+        self.accumulation = None if dt is None else effects.accumulation(saturation, dt)
         self.accumulation_source = np.zeros(n)
         self.reference = None
-        compressibility = setup.effects.compressibility
-        if compressibility is not None:
-            self.accumulation = compressibility.accumulation(saturation, dt)
+        if self.accumulation is not None:
             self.accumulation_source = self.accumulation * old_pressure
             self.reference = old_pressure
         if self.phase_form:

@@ -4,47 +4,60 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .pressure_solution import solve_pressure
+from .pressure_update import update_pressure
+from .schedule import is_report_time
 
 
 @dataclass
 class PressureReport:
-    """What a report of the pressure-only mode knows (no transport operator)."""
+    """What a report of the pressure-only mode knows (no transport)."""
 
     pressure: np.ndarray
     well_rates: np.ndarray
     well_bhp: np.ndarray
     balance_correction: float
-    operator: object = None
+    transport: object = None
     limiting_effect: str = "report"
 
 
 def run_pressure_only(setup, state, on_report):
     """Mode "pressure": pressure solves only, no fluxes and no transport.
 
-    Incompressible: one solve at the initial saturation, one report. Compressible: the
+    Incompressible: one solve at the initial saturation, one report. Time-dependent: the
     pressure diffuses by backward-Euler steps of ``numerics.pressure_interval`` (cut at the
     report times) from the initial pressure, reported at t = 0 and every report time.
     """
-    if setup.effects.compressibility is None:
-        solution = solve_pressure(setup, state, consistent=True)
-        state.pressure = solution.result.pressure
-        on_report(state, _pressure_report(solution))
+    if not setup.effects.time_dependent:
+        update = _apply(state, update_pressure(setup, state, consistent=True))
+        state.pressure = update.result.pressure
+        _report(state, _pressure_report(update), on_report)
         return state
-    solution = None
     at_wells = np.array([state.pressure[w.particle] for w in setup.wells])
-    on_report(state, PressureReport(state.pressure, np.zeros(len(setup.wells)), at_wells, 0.0))
+    _report(state, PressureReport(state.pressure, np.zeros(len(setup.wells)), at_wells, 0.0),
+            on_report)
     end, every = setup.case.schedule.end, setup.case.schedule.report_every
     while state.time < end * (1 - 1e-12):
-        solution = solve_pressure(setup, state)
-        state.time = min(state.time + solution.length, end)
-        state.pressure = solution.result.pressure
-        at_report = abs(state.time / every - np.rint(state.time / every)) < 1e-9
-        if at_report or state.time >= end * (1 - 1e-12):
-            on_report(state, _pressure_report(solution))
+        update = _apply(state, update_pressure(setup, state))
+        state.time = min(state.time + update.length, end)
+        state.pressure = update.result.pressure
+        if is_report_time(state.time, every) or state.time >= end * (1 - 1e-12):
+            _report(state, _pressure_report(update), on_report)
     return state
 
 
-def _pressure_report(solution):
-    result = solution.result
-    return PressureReport(result.pressure, solution.rates, result.well_bhp, solution.correction)
+def _apply(state, update):
+    state.pressure_solves += update.solves
+    state.nonlinear_iterations += update.nonlinear_iterations
+    state.step_nonlinear_iterations = update.step_nonlinear_iterations
+    state.controls = update.controls.copy()
+    return update
+
+
+def _report(state, report, on_report):
+    state.reports += 1
+    on_report(state, report)
+
+
+def _pressure_report(update):
+    result = update.result
+    return PressureReport(result.pressure, update.rates, result.well_bhp, update.correction)

@@ -1,85 +1,93 @@
-"""Wells as source terms: placement, well index, and rate / BHP control with switching.
+"""Wells as source terms: placement, controls, rates and their phase split.
 
 Sign convention: a well rate ``q`` [m^3/s] is positive when fluid enters the
-reservoir (injection) and negative for production; reported rates in the
-output are positive for production (see :mod:`resim.output`).
+reservoir (injection) and negative for production; the output reports rates positive
+for production (:mod:`resim.simulator.records`).
 
-Well index. A well sits in the particle nearest to its position (the particle
-whose cloud cell contains it). Its rate is ``q = WI * lambda_t * (p_bhp - p_I)``
-with ``WI = 2 pi sqrt(det K) H / (ln(r_e / r_w') + skin)`` [m^3] for the
-particle's permeability K (2x2), the model thickness H, and:
-
-* ``r_w' = r_w (k1^-1/2 + k2^-1/2) / 2`` with k1, k2 the eigenvalues of
-  K / sqrt(det K): the equivalent circle of the elliptical wellbore in the
-  isotropic coordinates xi = (K / sqrt(det K))^-1/2 x (exact for an ellipse);
-* ``r_e``, the equivalent radius, is *measured*, the way Peaceman obtained
-  0.198 dx for the five-point scheme: a calibration solve of the actual
-  meshless operator (same scheme, smoothing ratio and spacing) with a point
-  source in a lattice and the exact radial solution prescribed outside a
-  circle gives the radius at which the radial solution equals the well
-  particle's pressure. For the consistent scheme with c = 1.2 on a square
-  lattice r_e = 0.0793 dx (isotropic); it grows with anisotropy, which the
-  calibration captures because it is run with the well's own K.
+A well sits in the particle nearest to its position (the particle whose cloud cell
+contains it) with the well index of :mod:`resim.simulator.well_index`. Under rate
+control its rate is a source; under BHP control it is the implicit term
+``q = WI lambda_t (p_bhp - p_I)``. Which control holds is run-time state: it lives in the
+simulator's :class:`~resim.simulator.state.State` (``state.controls``, one
+:class:`WellControl` per well), never in the wells themselves, which are immutable.
 """
 
-import math
-from dataclasses import dataclass, field
-from functools import lru_cache
+from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 
-from ..meshless.generators import lattice
-from ..pressure.solve import solve_pressure
-
-INJECTOR, PRODUCER = "injector", "producer"
-RATE, BHP, SHUT = 0, 1, 2
-CONTROL_NAMES = {RATE: "rate", BHP: "bhp", SHUT: "shut"}
-
-CALIBRATION_CELLS = 48
-"""Lattice size (cells per side) of the equivalent-radius calibration solve."""
+from .well_index import well_index
 
 
-@dataclass
-class Well:
-    """A well at run time (SI units; rates are magnitudes, bhp in Pa)."""
+class WellControl(IntEnum):
+    """What holds a well; the value is its code in the output."""
 
-    name: str
-    kind: str
+    RATE = 0
+    BHP = 1
+    SHUT = 2
+
+
+@dataclass(frozen=True, eq=False)
+class PlacedWell:
+    """A well of the case (``spec``: :class:`resim.scene.case.Well`) in its particle, with its
+    well index [m^3]."""
+
+    spec: object
     particle: int
     index: float
-    rate: float = None
-    bhp: float = None
-    bhp_limit: float = None
-    allow_crossflow: bool = False
-    control: int = RATE
-    history: list = field(default_factory=list)
 
     @property
-    def active_bhp(self):
-        """The BHP [Pa] a pressure-controlled well holds: its target, else its limit."""
-        return self.bhp if self.bhp is not None else self.bhp_limit
+    def name(self):
+        return self.spec.name
+
+    @property
+    def is_injector(self):
+        return self.spec.is_injector
 
     @property
     def sign(self):
         """+1 for an injector, -1 for a producer."""
-        return 1.0 if self.kind == INJECTOR else -1.0
+        return self.spec.sign
+
+    @property
+    def rate(self):
+        """Target rate magnitude [m^3/s], or None."""
+        return self.spec.rate
+
+    @property
+    def bhp_limit(self):
+        return self.spec.bhp_limit
+
+    @property
+    def active_bhp(self):
+        """The BHP [Pa] held under BHP control: the target, else the limit."""
+        return self.spec.active_bhp
+
+    @property
+    def allow_crossflow(self):
+        return self.spec.allow_crossflow
 
 
-def place_wells(specs, cloud, permeability, thickness, scheme, well_kinds=None):
-    """Runtime :class:`Well` objects for the scene's well specs.
+def place_wells(specs, cloud, permeability, thickness, scheme):
+    """Immutable :class:`PlacedWell` s of the case's wells.
 
-    specs: objects with name, type, position, rate, bhp, bhp_limit, radius, skin,
-    allow_crossflow; permeability (N, d, d) [m^2]; thickness H [m] (2D).
+    specs: :class:`resim.scene.case.Well` s; permeability (N, d, d) [m^2]; thickness H [m]
+    (2D); scheme: the pressure scheme's name (the well index is calibrated on it).
     """
     wells = []
     for spec in specs:
         particle = nearest_particle(cloud, spec.position)
         index = well_index(permeability[particle], thickness, spec.radius, spec.skin,
                            cloud.spacing, cloud.smoothing_ratio, scheme)
-        control = RATE if spec.rate is not None else BHP
-        wells.append(Well(spec.name, spec.type, particle, index, spec.rate, spec.bhp,
-                          spec.bhp_limit, spec.allow_crossflow, control))
+        wells.append(PlacedWell(spec, particle, index))
     return wells
+
+
+def initial_controls(wells):
+    """(W,) the controls a run starts with: rate if the well has a target rate, else BHP."""
+    return np.array([WellControl.RATE if w.rate is not None else WellControl.BHP for w in wells],
+                    dtype=np.int64)
 
 
 def nearest_particle(cloud, position):
@@ -88,45 +96,68 @@ def nearest_particle(cloud, position):
     return int(np.argmin(np.linalg.norm(cloud.points - position, axis=1)))
 
 
-def well_index(permeability, thickness, radius, skin, spacing, smoothing_ratio, scheme):
-    """WI [m^3] of a vertical well in a 2D particle with permeability (2, 2) [m^2]."""
-    determinant = float(np.linalg.det(permeability))
-    scaled = permeability / math.sqrt(determinant)
-    eigenvalues = np.linalg.eigvalsh(scaled)
-    wellbore = radius * 0.5 * float(np.sum(eigenvalues ** -0.5))
-    ratio, angle = _anisotropy(scaled)
-    equivalent = spacing * unit_equivalent_radius(scheme, round(smoothing_ratio, 6),
-                                                  round(ratio, 6), round(angle, 4))
-    denominator = math.log(equivalent / wellbore) + skin
-    if denominator <= 0:
-        raise ValueError(f"well radius {radius:g} m is not small against the particle spacing "
-                         f"{spacing:g} m (equivalent radius {equivalent:.3g} m): ln(r_e/r_w) + skin "
-                         "must be positive")
-    return 2 * math.pi * math.sqrt(determinant) * thickness / denominator
+def well_terms(wells, controls, total_mobility, bulk_volumes):
+    """(source (N,) [1/s], diagonal (N,) [1/(Pa s)]) of the wells in the pressure equation,
+    per unit bulk volume: rate wells as sources, BHP wells as implicit terms."""
+    n = total_mobility.size
+    source = np.zeros(n)
+    diagonal = np.zeros(n)
+    for well, control in zip(wells, controls):
+        i = well.particle
+        if control == WellControl.RATE:
+            source[i] += well.sign * well.rate / bulk_volumes[i]
+        elif control == WellControl.BHP:
+            coefficient = well.index * total_mobility[i] / bulk_volumes[i]
+            diagonal[i] += coefficient
+            source[i] += coefficient * well.active_bhp
+    return source, diagonal
 
 
-def _anisotropy(scaled):
-    eigenvalues, vectors = np.linalg.eigh(scaled)
-    major = vectors[:, 1]
-    return float(eigenvalues[1] / eigenvalues[0]), float(math.atan2(major[1], major[0]) % math.pi)
+def well_rates(wells, controls, pressure, total_mobility):
+    """Rates (W,) [m^3/s, + into the reservoir] and BHP (W,) [Pa] at the given pressure (N,)."""
+    rates = np.zeros(len(wells))
+    bhp = np.zeros(len(wells))
+    for k, (well, control) in enumerate(zip(wells, controls)):
+        p = pressure[well.particle]
+        productivity = well.index * total_mobility[well.particle]
+        if control == WellControl.RATE:
+            rates[k] = well.sign * well.rate
+            bhp[k] = p + rates[k] / productivity
+        elif control == WellControl.BHP:
+            bhp[k] = well.active_bhp
+            rates[k] = productivity * (bhp[k] - p)
+        else:
+            bhp[k] = p
+    return rates, bhp
 
 
-@lru_cache(maxsize=64)
-def unit_equivalent_radius(scheme, smoothing_ratio, ratio, angle):
-    """r_e / dx measured for a point source, in the isotropic coordinates (see module doc)."""
-    n = CALIBRATION_CELLS
-    cloud = lattice([0.0, 0.0], [float(n), float(n)], 1.0, smoothing_ratio=smoothing_ratio,
-                    layout="cell")
-    rotation = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
-    scaled = rotation @ np.diag([math.sqrt(ratio), 1 / math.sqrt(ratio)]) @ rotation.T
-    offset = cloud.points - (n / 2 + 0.5)
-    rho = np.sqrt(np.einsum("ka,ab,kb->k", offset, np.linalg.inv(scaled), offset))
-    well = int(np.argmin(rho))
-    outer = 0.95 * rho[np.abs(offset).max(axis=1) >= n / 2 - 1].min()
-    fixed = rho >= outer
-    exact = np.log(outer / np.maximum(rho, 1e-300)) / (2 * math.pi)
-    source = np.zeros(cloud.n_particles)
-    source[well] = 1.0 / cloud.volumes[well]
-    pressure = solve_pressure(cloud, scaled, dirichlet=(fixed, exact[fixed]), source=source,
-                              scheme=scheme)
-    return float(outer * math.exp(-2 * math.pi * pressure[well]))
+def phase_rates(wells, rates, fraction):
+    """(water (W,), oil (W,)) [m^3/s], positive for production, of well rates (W,) [+ into
+    the reservoir] with the water fractional flow (N,) of the reservoir.
+
+    A producing well takes the fluid of its particle (water fraction f_I); an injector
+    injects water; a producer that cross-flows into the reservoir puts back its
+    particle's fluid.
+    """
+    water = np.zeros(len(wells))
+    oil = np.zeros(len(wells))
+    for k, (well, rate) in enumerate(zip(wells, rates)):
+        share = 1.0 if (rate > 0 and well.is_injector) else fraction[well.particle]
+        water[k] = -rate * share + 0.0      # + 0.0: no negative zeros
+        oil[k] = -rate * (1.0 - share) + 0.0
+    return water, oil
+
+
+def external_terms(wells, rates, fraction, n_particles):
+    """(water entering (N,), total entering (N,), total leaving (N,)) [m^3/s] through the wells."""
+    water_in = np.zeros(n_particles)
+    total_in = np.zeros(n_particles)
+    leaving = np.zeros(n_particles)
+    water, _ = phase_rates(wells, rates, fraction)
+    for well, rate, water_rate in zip(wells, rates, water):
+        if rate > 0:
+            total_in[well.particle] += rate
+            water_in[well.particle] -= water_rate
+        else:
+            leaving[well.particle] -= rate
+    return water_in, total_in, leaving

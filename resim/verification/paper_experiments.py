@@ -1,6 +1,6 @@
 """The paper's operator checks: Fig. 1 (linear pressure) and Fig. 2 (quadratic pressure).
 
-The system matrix S of :class:`resim.PressureSystem` approximates -div(M grad .), so the
+The system matrix S of :class:`PressureSystem` approximates -div(M grad .), so the
 discrete generalised Laplacian of a pressure field p (N,) is ``-(S @ p)``; it is compared
 with the exact div(M grad p) at every particle of the 4.9 m square at spacing 0.245 m, on
 the lattice and on a lattice jittered by 0.25 spacing.

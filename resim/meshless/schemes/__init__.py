@@ -1,9 +1,9 @@
-"""Registry of the meshless pressure schemes.
+"""Registry of the meshless schemes for -div(M grad p).
 
 ==============  =============================================  ==========
 name            discretisation                                 stencil
 ==============  =============================================  ==========
-``scalar``      eq. (25), isotropic mobility, harmonic means   one ring
+``scalar``      eq. (25), isotropic M, harmonic means        one ring
 ``split``       eqs. (29)-(32), spherical + deviatoric parts   two rings
 ``tensor``      eqs. (31)-(32) on the full tensor              two rings
 ``consistent``  moment-corrected transmissibilities (resim)    one ring

@@ -1,12 +1,17 @@
 """What every meshless scheme shares: a pattern built once, values refilled.
 
-A scheme turns a mobility tensor field (N, d, d) into the values of the system
+A scheme turns a coefficient tensor field (N, d, d) into the values of the system
 matrix ``S`` on a fixed CSR pattern, where ``S p = rhs`` is the discrete
 ``-div(M grad p) = g`` (rows of particles with a prescribed flux are the
 scheme's boundary rows). The pattern, the positions of pairs and diagonals in
 it and all geometry are computed once in ``__init__``; :meth:`fill` only
 computes values. ``fallback`` (N,) flags particles whose small per-particle
 matrix was singular and had to be pseudo-inverted.
+
+The prescribed-flux rows are described by a ``boundary`` object with ``rows`` (k,) (the
+particle indices), ``normals`` (N, d) (outward unit normals, zero elsewhere) and
+``area_per_volume`` (N,) (boundary area over particle volume A_I / V_I [1/m]); the
+pressure layer's :class:`resim.pressure.boundary.FluxBoundary` is one.
 """
 
 import numpy as np
@@ -41,7 +46,7 @@ class Scheme:
         return self.indices.shape[0]
 
     def fill(self, tensor, boundary):
-        """Values (nnz,) of S for the mobility tensor (N, d, d) and the boundary rows."""
+        """Values (nnz,) of S for the coefficient tensor (N, d, d) and the boundary rows."""
         raise NotImplementedError
 
     def matrix(self, data):

@@ -19,16 +19,16 @@ with the coefficients fixed, per particle, by the moment conditions
 solved with one small matrix Q_I (5 x 5 in 2D, 9 x 9 in 3D) that depends on the
 geometry only and is inverted once. The second-moment target of a pair is the
 harmonic pair tensor M_IJ = 2 (M_I^-1 + M_J^-1)^-1 (eq. (24) generalised), so a
-jump in mobility is seen pair by pair, as in a two-point flux; for smooth M the
+jump in the coefficient is seen pair by pair, as in a two-point flux; for smooth M the
 pair tensors differ from M_I at first order and that difference produces the
 first-order term (div M) . grad p. The first-moment target is zero inside, and
 ``b_I = -(A_I/V_I) M_I n_I`` at a prescribed-flux boundary particle, whose row
 then balances the boundary flux ``(A_I/V_I) q_I`` (a no-flow wall is exact for
-every linear field). Quadratic pressure fields are reproduced to round-off for a
+every linear field). Quadratic fields are reproduced to round-off for a
 constant M on any cloud whose moment matrices are regular; particles whose
 matrix is singular fall back to its pseudo-inverse (``fallback``).
 
-Why: NUMERICS.md item 4; published ideas of Fatehi & Manzari (2011) and Seibold (2006).
+Why: docs/numerics.md (disordered clouds); published ideas of Fatehi & Manzari (2011) and Seibold (2006).
 """
 
 import numba
@@ -65,7 +65,7 @@ class ConsistentScheme(Scheme):
 
     def fill(self, tensor, boundary):
         data = np.zeros(self.nnz)
-        first_moment = boundary.first_moment_targets(tensor)
+        first_moment = first_moment_targets(tensor, boundary)
         c = self.cloud
         fill_consistent(c.points, c.volumes, c.neighbour_offsets, c.neighbour_indices,
                         c.smoothing, self.moment_inverse, tensor, c.interface, first_moment,
@@ -74,6 +74,16 @@ class ConsistentScheme(Scheme):
 
     def uses_gradient_boundary_rows(self):
         return False
+
+
+def first_moment_targets(tensor, boundary):
+    """(N, d) first-moment targets b_I = -(A_I/V_I) M_I n_I of the prescribed-flux rows (zero
+    elsewhere); ``boundary`` has rows (k,), normals (N, d) and area_per_volume (N,)."""
+    targets = np.zeros(boundary.normals.shape)
+    rows = boundary.rows
+    targets[rows] = -boundary.area_per_volume[rows, None] * np.einsum(
+        "kab,kb->ka", tensor[rows], boundary.normals[rows])
+    return targets
 
 
 @numba.njit(cache=True)

@@ -2,7 +2,7 @@
 
 Row I becomes ``-(A_I/V_I) n_I^T M_I <grad p>_I = (A_I/V_I) q_I``: the outward
 normal flux -(M grad p).n of the corrected gradient, exact for every linear
-pressure field, scaled by the particle's boundary area per volume so that the
+field, scaled by the particle's boundary area per volume so that the
 row has the magnitude of the balance rows around it.
 """
 

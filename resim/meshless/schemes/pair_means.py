@@ -1,8 +1,8 @@
-"""Pair mobilities for discontinuous fields (eqs. (24), (30)), as numba kernels.
+"""Pair coefficients for discontinuous fields (eqs. (24), (30)), as numba kernels.
 
 A particle tagged ``interface`` sits on a material interface: every segment from
 it to a neighbour lies in the neighbour's material, so the pair takes the
-neighbour's mobility; two interface particles take the average of theirs.
+neighbour's coefficient; two interface particles take the average of theirs.
 """
 
 import numba
@@ -69,7 +69,7 @@ def tensor_pair_mean(tensor, scales, inverses, interface, i, j, out):
     """Pair tensor of particles i, j into ``out`` (d, d): arithmetic for smooth fields,
     harmonic 2 (M_I^-1 + M_J^-1)^-1 across jumps.
 
-    The arithmetic mean makes the transmissibilities exact for linear pressure in a
+    The arithmetic mean makes the transmissibilities exact for linear fields in a
     linearly varying M; the harmonic mean is what keeps the flux continuous across a
     jump. The pair contrast c (:func:`pair_contrast`) chooses: arithmetic for
     c <= SMOOTH_CONTRAST, harmonic for c >= JUMP_CONTRAST, blended linearly in ln c

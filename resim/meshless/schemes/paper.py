@@ -23,7 +23,7 @@ class PaperScheme(Scheme):
         self.fallback = self.geometry.singular
 
     def _spherical(self, tensor):
-        """Scalar mobility for the Brookshaw part, or None."""
+        """Scalar coefficient for the Brookshaw part, or None."""
         return None
 
     def _product_tensor(self, tensor):
@@ -51,7 +51,7 @@ class PaperScheme(Scheme):
 
 
 class ScalarScheme(PaperScheme):
-    """Eq. (25): isotropic, possibly discontinuous mobility m I with harmonic pair means (24)."""
+    """Eq. (25): isotropic, possibly discontinuous coefficient m I with harmonic pair means (24)."""
 
     name = "scalar"
     stencil = "one-ring"
@@ -83,7 +83,7 @@ class SplitScheme(PaperScheme):
 
 
 class TensorScheme(PaperScheme):
-    """Eqs. (31)-(32) applied to the full mobility tensor (Remark 3)."""
+    """Eqs. (31)-(32) applied to the full coefficient tensor (Remark 3)."""
 
     name = "tensor"
     stencil = "two-ring"

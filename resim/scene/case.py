@@ -1,0 +1,397 @@
+"""A case: everything a run needs, as plain mutable dataclasses of SI values, with one check.
+
+A scene file is read into a :class:`Case` (:mod:`resim.scene.reader`); a script may change it
+before running (``case.schedule.end_pvi = 0.5``, ``case.particles.spacing = 5.0``,
+``case.relperm = CoreyRelPerm(...)``). :meth:`Case.validate` checks the whole case and names
+the key of every problem (``wells[1].rate: ...``); the reader calls it, and so does
+:func:`resim.run` before it builds anything, so an edited case is checked like a read one.
+
+The fluids are the fluids layer's own objects (:mod:`resim.fluids.relperm`,
+:class:`resim.fluids.phases.Fluid`); the effects' parameters are the effects' own
+dataclasses, by effect name (``case.effects["gravity"].water_density``).
+
+Rates are surface volumes per time [m^3/s], equal to reservoir volumes for the
+incompressible phases, given as positive magnitudes (the well type or face sets the
+direction); in a 2D model they are totals over the model's thickness.
+"""
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+
+import numpy as np
+
+from ..constants import SECONDS_PER_DAY
+from ..effects import effect_class
+from ..meshless.schemes import SCHEMES
+from ..pressure.linear_solvers import SOLVERS
+from .model import ReservoirModel, Particles, check_particles
+from .toml_values import check_range
+
+DEFAULT_WELL_RADIUS = 0.1
+"""[m]"""
+DEFAULT_INITIAL_PRESSURE = 1e7
+"""[Pa] (100 bar)"""
+DEFAULT_MIN_STEP = 1e-6 * SECONDS_PER_DAY
+"""[s]"""
+RATE_BALANCE_TOLERANCE = 1e-9
+"""Relative mismatch of injection and production allowed when no pressure is fixed."""
+
+
+class WellType(StrEnum):
+    INJECTOR = "injector"
+    PRODUCER = "producer"
+
+
+class FaceType(StrEnum):
+    RATE = "rate"
+    PRESSURE = "pressure"
+
+
+class Mode(StrEnum):
+    """``mode``: a two-phase IMPES run (default), or pressure solves only (no transport)."""
+
+    TWO_PHASE = "two-phase"
+    PRESSURE = "pressure"
+
+
+FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
+TRANSPORTS = ("local-implicit", "explicit")
+
+
+@dataclass(eq=False)
+class Well:
+    """A well at ``position`` (d,) [m], anywhere in the box (not necessarily on a particle).
+
+    type "injector" (water) or "producer"; controlled by ``rate`` (magnitude
+    [m^3/s]) or ``bhp`` [Pa], one of them None; ``bhp_limit`` [Pa] caps the BHP
+    of a rate injector (maximum) or a rate producer (minimum); radius [m];
+    skin [1]; allow_crossflow lets a BHP well flow the other way.
+    """
+
+    name: str
+    position: np.ndarray
+    type: WellType
+    rate: float | None = None
+    bhp: float | None = None
+    bhp_limit: float | None = None
+    radius: float = DEFAULT_WELL_RADIUS
+    skin: float = 0.0
+    allow_crossflow: bool = False
+
+    @property
+    def is_injector(self):
+        return self.type == WellType.INJECTOR
+
+    @property
+    def sign(self):
+        """+1 for an injector, -1 for a producer."""
+        return 1.0 if self.is_injector else -1.0
+
+    @property
+    def control(self):
+        """The control the case gives the well: "rate" or "bhp" (the run may switch it)."""
+        return "rate" if self.rate is not None else "bhp"
+
+    @property
+    def active_bhp(self):
+        """The BHP [Pa] the well holds under pressure control: its target, else its limit."""
+        return self.bhp if self.bhp is not None else self.bhp_limit
+
+    def validate(self, model, where):
+        """Raise ValueError naming ``where`` for an inconsistent or out-of-range well."""
+        if self.type not in tuple(WellType):
+            raise ValueError(f"{where}.type: {self.type!r} is not valid; valid values: "
+                             f"{', '.join(repr(str(t)) for t in WellType)}")
+        if (self.rate is None) == (self.bhp is None):
+            raise ValueError(f"{where}: give exactly one of 'rate' (a {self.type} at fixed rate) "
+                             "or 'bhp' (at fixed bottom-hole pressure)")
+        if self.rate is not None and not self.rate > 0:
+            raise ValueError(f"{where}.rate: give the rate as a positive magnitude (the type "
+                             f"{self.type!r} sets the direction), got {self.rate:g} m^3/s")
+        if self.bhp is not None:
+            check_range(self.bhp, f"{where}.bhp", 0.0, lower_open=True)
+            if self.bhp_limit is not None:
+                raise ValueError(f"{where}.bhp_limit: only a rate-controlled well has a BHP "
+                                 "limit; this well is controlled by 'bhp'")
+        if self.bhp_limit is not None:
+            check_range(self.bhp_limit, f"{where}.bhp_limit", 0.0, lower_open=True)
+        check_range(self.radius, f"{where}.radius", 0.0, lower_open=True)
+        position = np.asarray(self.position, dtype=float)
+        if position.shape != (model.dimension,):
+            raise ValueError(f"{where}.position: expected {model.dimension} coordinates, got "
+                             f"{position.tolist()}")
+        if not model.geometry.contains(position):
+            raise ValueError(f"{where}.position: {position.tolist()} m is outside the model box "
+                             f"{model.geometry.lower.tolist()} - {model.geometry.upper.tolist()} m")
+
+
+@dataclass
+class FaceBoundary:
+    """A condition on one box face ("xmin" ... "zmax"); faces without one are no-flow.
+
+    type "rate": water injected through the face at ``rate`` [m^3/s] in all;
+    type "pressure": the face is held at ``pressure`` [Pa] and fluid leaves there.
+    """
+
+    face: str
+    type: FaceType
+    rate: float | None = None
+    pressure: float | None = None
+
+    @property
+    def axis(self):
+        """0, 1 or 2: the axis normal to the face."""
+        return "xyz".index(self.face[0])
+
+    @property
+    def side(self):
+        """-1 for a min face, +1 for a max face (the outward normal's sign)."""
+        return -1 if self.face.endswith("min") else 1
+
+    def validate(self, dimension, where):
+        faces = FACES[:2 * dimension]
+        if self.face not in faces:
+            raise ValueError(f"{where}.face: {self.face!r} is not valid; valid values: "
+                             f"{', '.join(map(repr, faces))}")
+        value_key = "rate" if self.type == FaceType.RATE else "pressure"
+        other_key = "pressure" if value_key == "rate" else "rate"
+        if getattr(self, other_key) is not None:
+            raise ValueError(f"{where}.{other_key}: a face of type {value_key!r} takes "
+                             f"'{value_key}', not '{other_key}'")
+        value = getattr(self, value_key)
+        if value is None:
+            raise ValueError(f"{where}.{value_key}: missing required key")
+        check_range(value, f"{where}.{value_key}", 0.0, lower_open=True)
+
+
+@dataclass
+class Schedule:
+    """End and report cadence, each as a time [s] or in pore volumes injected (the other None)."""
+
+    end: float | None = None
+    end_pvi: float | None = None
+    report_every: float | None = None
+    report_every_pvi: float | None = None
+
+    @property
+    def in_pvi(self):
+        return self.end_pvi is not None or self.report_every_pvi is not None
+
+    def validate(self, where="schedule"):
+        for time_key, pvi_key in (("end", "end_pvi"), ("report_every", "report_every_pvi")):
+            given = [key for key in (time_key, pvi_key) if getattr(self, key) is not None]
+            if len(given) != 1:
+                raise ValueError(f"{where}.{time_key}: give exactly one of '{time_key}' (a time) "
+                                 f"or '{pvi_key}' (pore volumes injected), got "
+                                 f"{given or 'neither'}")
+            check_range(getattr(self, given[0]), f"{where}.{given[0]}", 0.0, lower_open=True)
+        for end_key, report_key in (("end", "report_every"), ("end_pvi", "report_every_pvi")):
+            end, report = getattr(self, end_key), getattr(self, report_key)
+            if end is not None and report is not None and report > end:
+                raise ValueError(f"{where}.{report_key}: {report:g} is longer than "
+                                 f"{end_key} = {end:g}")
+
+
+@dataclass
+class Numerics:
+    """Solver settings.
+
+    scheme: a name in resim.meshless.schemes.SCHEMES or "default"; cfl: transport step
+    fraction of the stable step; saturation_change: largest |dSw| between pressure
+    updates; pressure_interval [s]: longest time between them (None = no limit);
+    linear_solver: a name in resim.pressure.linear_solvers.SOLVERS; min_step, max_step [s];
+    transport: "local-implicit" (default: the few particles that limit the explicit
+    step, next to wells, are updated implicitly) or "explicit" (every particle
+    explicit, under the global CFL limit).
+    """
+
+    scheme: str = "default"
+    cfl: float = 0.9
+    saturation_change: float = 0.2
+    pressure_interval: float | None = None
+    linear_solver: str = "auto"
+    min_step: float = DEFAULT_MIN_STEP
+    max_step: float | None = None
+    transport: str = "local-implicit"
+
+    def validate(self, effects, mode, where="numerics"):
+        """Ranges and names, then the rules of every effect in ``effects`` (names)."""
+        _check_choice(self.scheme, ("default", *SCHEMES), f"{where}.scheme")
+        _check_choice(self.linear_solver, SOLVERS, f"{where}.linear_solver")
+        _check_choice(self.transport, TRANSPORTS, f"{where}.transport")
+        for name in effects:
+            effect_class(name).check_numerics(self, mode, where)
+        check_range(self.cfl, f"{where}.cfl", 0.0, 1.0, lower_open=True)
+        check_range(self.saturation_change, f"{where}.saturation_change", 0.0, 1.0,
+                    lower_open=True)
+        if self.pressure_interval is not None:
+            check_range(self.pressure_interval, f"{where}.pressure_interval", 0.0,
+                        lower_open=True)
+        check_range(self.min_step, f"{where}.min_step", 0.0, lower_open=True)
+        if self.max_step is not None:
+            check_range(self.max_step, f"{where}.max_step", self.min_step)
+
+
+@dataclass
+class InitialZone:
+    """A box lower (d,) .. upper (d,) [m] whose particles start at water_saturation [1]."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    water_saturation: float
+
+    def validate(self, relperm, dimension, where):
+        for key in ("lower", "upper"):
+            if np.asarray(getattr(self, key)).shape != (dimension,):
+                raise ValueError(f"{where}.{key}: expected {dimension} values, got "
+                                 f"{np.asarray(getattr(self, key)).tolist()}")
+        if np.any(np.asarray(self.upper) < np.asarray(self.lower)):
+            raise ValueError(f"{where}: upper {np.asarray(self.upper).tolist()} m lies below lower "
+                             f"{np.asarray(self.lower).tolist()} m in some coordinate; give "
+                             "lower <= upper")
+        check_range(self.water_saturation, f"{where}.water_saturation", relperm.swc,
+                    1.0 - relperm.sor)
+
+
+@dataclass
+class Initial:
+    """Initial water saturation [1] (uniform, then overridden by ``zones`` in order; None:
+    the connate saturation S_wc) and initial pressure [Pa]."""
+
+    water_saturation: float | None = None
+    pressure: float = DEFAULT_INITIAL_PRESSURE
+    zones: list = field(default_factory=list)
+
+    def uniform_saturation(self, relperm):
+        """The uniform initial water saturation [1] (S_wc when none is given)."""
+        return relperm.swc if self.water_saturation is None else float(self.water_saturation)
+
+    def saturation_at(self, points, relperm):
+        """(N,) initial water saturation at particle points (N, d) [m]."""
+        saturation = np.full(points.shape[0], self.uniform_saturation(relperm))
+        for zone in self.zones:
+            inside = np.all((points >= zone.lower) & (points <= zone.upper), axis=1)
+            saturation[inside] = zone.water_saturation
+        return saturation
+
+    def validate(self, relperm, dimension, where="initial"):
+        check_range(self.uniform_saturation(relperm), f"{where}.water_saturation", relperm.swc,
+                    1.0 - relperm.sor)
+        check_range(self.pressure, f"{where}.pressure", 0.0, lower_open=True)
+        for k, zone in enumerate(self.zones):
+            zone.validate(relperm, dimension, f"{where}.zones[{k}]")
+
+
+@dataclass
+class Case:
+    """A validated scene: the model and everything the simulator needs, SI values.
+
+    ``text`` is the raw scene file (for output metadata), ``path`` its location;
+    ``effects`` maps effect names (in the scene's order) to their parameters.
+    """
+
+    name: str
+    path: Path | None
+    text: str = field(repr=False)
+    description: str
+    model: ReservoirModel
+    relperm: object
+    fluid: object
+    wells: list
+    boundary: list
+    schedule: Schedule
+    particles: Particles
+    numerics: Numerics
+    initial: Initial
+    effects: dict = field(default_factory=dict)
+    mode: Mode = Mode.TWO_PHASE
+
+    def validate(self):
+        """Raise ValueError naming the key of the first problem anywhere in the case."""
+        _check_choice(self.mode, tuple(Mode), "mode")
+        for name, parameters in self.effects.items():
+            section = effect_class(name).section()
+            parameters.validate(section)
+        self.fluid.validate()
+        dimension = self.model.dimension
+        names = []
+        for index, well in enumerate(self.wells):
+            well.validate(self.model, f"wells[{index}]")
+            if well.name in names:
+                raise ValueError(f"wells[{index}].name: {well.name!r} is already the name of "
+                                 f"wells[{names.index(well.name)}]; well names must be unique")
+            names.append(well.name)
+        faces = []
+        for index, face in enumerate(self.boundary):
+            face.validate(dimension, f"boundary[{index}]")
+            if face.face in faces:
+                raise ValueError(f"boundary[{index}].face: face {face.face!r} already has a "
+                                 "condition")
+            faces.append(face.face)
+        self._validate_drive()
+        self._validate_schedule()
+        check_particles(self.model, self.particles)
+        self.numerics.validate(list(self.effects), self.mode)
+        self.initial.validate(self.relperm, dimension)
+        return self
+
+    @property
+    def drives_itself(self):
+        """True if an effect moves fluid in a closed reservoir (gravity, capillarity)."""
+        return any(effect_class(name).drives_flow for name in self.effects)
+
+    @property
+    def stores_fluid(self):
+        """True if an effect lets the reservoir take up or give fluid (compressibility)."""
+        return any(effect_class(name).stores_fluid for name in self.effects)
+
+    @property
+    def time_dependent(self):
+        """True if the pressure is integrated in time (a compressible case)."""
+        return any(effect_class(name).time_dependent for name in self.effects)
+
+    def _validate_drive(self):
+        """Something drives the flow and, with no pressure fixed, rates balance."""
+        wells, boundary = self.wells, self.boundary
+        if self.stores_fluid or (self.drives_itself and not wells and not boundary):
+            return
+        if not wells and not boundary:
+            raise ValueError("wells: the scene has no [[wells]] and no [[boundary]] entries, so "
+                             "nothing drives the flow")
+        fixes_pressure = any(w.bhp is not None or w.bhp_limit is not None for w in wells) or \
+            any(face.type == FaceType.PRESSURE for face in boundary)
+        if fixes_pressure:
+            return
+        injected = sum(w.rate for w in wells if w.is_injector) + sum(f.rate for f in boundary)
+        produced = sum(w.rate for w in wells if not w.is_injector)
+        if abs(injected - produced) > RATE_BALANCE_TOLERANCE * max(injected, produced):
+            raise ValueError(f"wells: no well or face fixes a pressure, so the incompressible flow "
+                             f"needs injection = production; got {injected:g} m^3/s in and "
+                             f"{produced:g} m^3/s out. Give a well 'bhp' or a [[boundary]] of "
+                             "type 'pressure'")
+
+    def _validate_schedule(self):
+        schedule = self.schedule
+        if self.mode == Mode.PRESSURE and not self.time_dependent:
+            return     # one solve: the schedule is not used
+        schedule.validate()
+        if self.mode == Mode.PRESSURE and (schedule.end is None or schedule.report_every is None):
+            raise ValueError("schedule: a pressure-only scene has no injected pore volumes; "
+                             "give end and report_every as times")
+        injects = any(w.is_injector for w in self.wells) or \
+            any(face.type == FaceType.RATE for face in self.boundary)
+        if schedule.in_pvi and not injects:
+            raise ValueError("schedule.end_pvi: the scene injects no water (no injector, no rate "
+                             "face), so pore volumes injected never grow; give end and "
+                             "report_every as times")
+
+
+def _check_choice(value, choices, key):
+    if value not in choices:
+        raise ValueError(f"{key}: {value!r} is not valid; valid values: "
+                         f"{', '.join(repr(str(c)) for c in choices)}")
+
+
+__all__ = ["Case", "Well", "WellType", "FaceBoundary", "FaceType", "Schedule", "Numerics",
+           "Initial", "InitialZone", "Mode", "FACES"]

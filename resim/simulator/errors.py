@@ -1,0 +1,5 @@
+"""The error a run raises when it cannot continue."""
+
+
+class SimulationError(RuntimeError):
+    """The run cannot continue (e.g. a step below the minimum); what it reported is kept."""

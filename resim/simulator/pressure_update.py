@@ -1,0 +1,139 @@
+"""One pressure update of the stepper: the equation of the state solved with its wells, the
+upwind directions of the phase form settled, and the volume balance made exact.
+
+:func:`update_pressure` builds the pressure equation of the state
+(:mod:`resim.simulator.pressure_equation`, with whatever effects are active), solves it
+with the wells (:mod:`resim.simulator.pressure_solve`) and then makes it consistent with
+the transport:
+
+* incompressible, no prescribed pressure: the BHP wells absorb the small rate imbalance of
+  the meshless operator (it is not a flux form), so injection equals production;
+* time-dependent (compressible), no prescribed pressure: the pressure change is corrected
+  where it moves so that the volume taken up by compression equals the net inflow exactly;
+* phase form (gravity, capillarity): the upwind directions of the phase operators are
+  iterated until the solution agrees with them at the first update and at report times,
+  and lagged (those of the previous solution) in between.
+
+It reads the state and returns what it found (:class:`PressureUpdate`); the stepper
+writes the state.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .pressure_equation import PressureTerms
+from .pressure_solve import solve_with_wells
+from .schedule import pressure_step_length
+from .wells import WellControl, well_rates
+
+MAX_UPWIND_SOLVES = 4
+"""Phase form, first pressure update (no previous pressure): solves until the upwind
+particles of the phase operators agree with the potentials of the solution. Later
+updates take the directions of the previous solution (lagged, one solve)."""
+
+CORRECTION_SPREAD = 1e-9
+"""Share of the largest pressure change given to every particle by the volume correction of a
+closed compressible reservoir (see _conserve_volume)."""
+
+
+@dataclass
+class PressureUpdate:
+    """One solved pressure update (arrays (N,) or (W,)).
+
+    result: the :class:`resim.simulator.pressure_solve.WellSolveResult` (pressure, operator,
+    the controls it settled on); rates: balanced well rates [m^3/s]; correction: the
+    relative correction they needed; length [s] and pressure_rate dp/dt [Pa/s] of a
+    time-dependent step (else None); solves, nonlinear_iterations: the work of the update.
+    """
+
+    result: object
+    rates: np.ndarray
+    correction: float
+    solves: int
+    nonlinear_iterations: int
+    length: float | None = None
+    pressure_rate: np.ndarray | None = None
+
+    @property
+    def controls(self):
+        return self.result.controls
+
+    @property
+    def step_nonlinear_iterations(self):
+        return self.result.nonlinear_iterations
+
+
+def update_pressure(setup, state, consistent=False):
+    """:class:`PressureUpdate` at the state's saturation (and pressure, if time-dependent).
+
+    consistent: in phase form, iterate the upwind directions until the solution agrees
+    with them (always at the first update); otherwise they are those of the last solution.
+    """
+    effects = setup.effects
+    lam_w, lam_o = setup.mobility.phases(state.saturation)
+    length = pressure_step_length(setup, state.time) if effects.time_dependent else None
+    source = np.zeros(setup.cloud.n_particles)
+    directions, controls = state.pressure, state.controls
+    solves = nonlinear = 0
+    for _ in range(MAX_UPWIND_SOLVES):
+        terms = PressureTerms(setup.system, setup.permeability, effects, state.saturation,
+                              lam_w, lam_o, state.pressure, length, previous_pressure=directions)
+        result = solve_with_wells(terms, setup.wells, controls, setup.bulk_volume, source,
+                                  setup.pressure_solver, effects)
+        if not np.all(np.isfinite(result.pressure)):
+            raise FloatingPointError("the pressure solution is not finite")
+        solves += result.solves
+        nonlinear += result.nonlinear_iterations
+        if not terms.phase_form or (state.pressure is not None and not consistent) or \
+                terms.same_upwinding(result.pressure):
+            break
+        directions, controls = result.pressure, result.controls
+    if effects.time_dependent:
+        pressure_rate, correction = _conserve_volume(setup, terms, result, state.pressure, length)
+        return PressureUpdate(result, result.well_rates, correction, solves, nonlinear, length,
+                              pressure_rate)
+    rates, correction = _balanced_rates(setup, result.well_rates, result.controls)
+    return PressureUpdate(result, rates, correction, solves, nonlinear)
+
+
+def _conserve_volume(setup, terms, result, old_pressure, length):
+    """(dp/dt (N,) [Pa/s], relative correction): correct the pressure change so the volume
+    taken up by compression equals the net inflow exactly.
+
+    The meshless operator is not a flux form, so sum_I V_I (S p)_I is not exactly zero and
+    the solved pressure gains or loses a little volume. Without a prescribed pressure the
+    change is corrected by delta_I = eps w_I, w_I = |dp_I| + CORRECTION_SPREAD max|dp|: the
+    correction goes where the pressure moves (a far corner that has not felt the well yet
+    is left alone) and eps is fixed by the exact balance, BHP well rates following.
+    """
+    if setup.fixed_pressure.any():
+        return (result.pressure - old_pressure) / length, 0.0
+    capacity = setup.bulk_volume * terms.accumulation     # [m^3/(Pa s)]
+    mobility = result.total_mobility(terms)
+    change = result.pressure - old_pressure
+    weight = np.abs(change) + CORRECTION_SPREAD * np.abs(change).max() + 1e-300
+    bhp_response = sum(w.index * mobility[w.particle] * weight[w.particle]
+                       for w, control in zip(setup.wells, result.controls)
+                       if control == WellControl.BHP)
+    inflow = result.well_rates.sum() + setup.face_inflow.sum()
+    imbalance = inflow - capacity @ change
+    result.pressure = result.pressure + imbalance / (capacity @ weight + bhp_response) * weight
+    result.well_rates, result.well_bhp = well_rates(setup.wells, result.controls, result.pressure,
+                                                    mobility)
+    scale = max(abs(inflow), float(np.abs(capacity * change).sum()), 1e-300)
+    return (result.pressure - old_pressure) / length, float(abs(imbalance) / scale)
+
+
+def _balanced_rates(setup, rates, controls):
+    """Rates whose sum balances the domain: the BHP wells absorb the discrete imbalance."""
+    if setup.fixed_pressure.any():
+        return rates, 0.0
+    imbalance = rates.sum() + setup.face_inflow.sum()
+    scale = np.abs(rates).sum() + setup.face_inflow.sum()
+    free = (np.asarray(controls) == WellControl.BHP) & (rates != 0)
+    if not free.any() or scale == 0:
+        return rates, 0.0
+    adjusted = rates.copy()
+    adjusted[free] -= imbalance * np.abs(rates[free]) / np.abs(rates[free]).sum()
+    return adjusted, float(abs(imbalance) / scale)

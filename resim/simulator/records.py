@@ -1,0 +1,151 @@
+"""Records: the state as an output record at a report time, and a record back as a state.
+
+One record is a dict of the arrays :data:`resim.io.netcdf.RECORD_VARIABLES` names, written at
+every report time; :func:`state_from_record` rebuilds the :class:`State` a restart continues
+from. Rates in records are positive for production.
+"""
+
+import numpy as np
+
+from .. import __version__
+from ..effects import STEP_LIMIT_CODES
+from .schedule import pvi
+from .state import initial_state
+from .wells import external_terms, phase_rates, well_rates
+
+
+def water_balance(setup, state):
+    """Injected + released by expansion - produced - change in place [m^3]."""
+    in_place = setup.pore_volume @ (state.saturation - setup.initial_saturation)
+    return state.water_injected + state.water_released - state.water_produced - in_place
+
+
+def oil_in_place(setup):
+    """Initial oil volume [m^3]."""
+    return float(setup.pore_volume @ (1.0 - setup.initial_saturation))
+
+
+def record(setup, state, interval):
+    """The output record (dict of arrays) of the state at a report time.
+
+    interval: the :class:`resim.simulator.interval.Interval` the stepper just built (or a
+    pressure-only report, whose ``transport`` is None).
+    """
+    fraction = setup.fractional_flow(state.saturation)
+    rates, bhp = interval.well_rates, interval.well_bhp
+    if setup.effects.time_dependent and interval.transport is not None:
+        rates, bhp = wells_at_record_time(setup, state)
+    water_rate, oil_rate = phase_rates(setup.wells, rates, fraction)
+    liquid = water_rate + oil_rate
+    cut = np.divide(water_rate, liquid, out=np.zeros_like(liquid),
+                    where=(liquid > 0) & (water_rate >= 0))
+    outflow = interval.transport.external_outflow if interval.transport is not None else \
+        external_terms(setup.wells, interval.well_rates, fraction, setup.cloud.n_particles)[2]
+    field_water = float(outflow @ fraction)
+    field_oil = float(outflow @ (1.0 - fraction))
+    balance = water_balance(setup, state)
+    return {
+        "pressure": state.pressure,
+        "water_saturation": state.saturation,
+        "well_water_rate": water_rate,
+        "well_oil_rate": oil_rate,
+        "well_bhp": bhp,
+        "well_water_cut": cut,
+        "well_cumulative_water": state.well_cumulative_water,
+        "well_cumulative_oil": state.well_cumulative_oil,
+        "well_control": np.asarray(state.controls, dtype=np.int32),
+        "pvi": pvi(setup, state),
+        "water_volume_balance": balance,
+        "water_volume_balance_relative": balance / setup.total_pore_volume,
+        "field_oil_rate": field_oil,
+        "field_water_rate": field_water,
+        "field_water_cut": field_water / (field_water + field_oil)
+        if field_water + field_oil > 0 else 0.0,
+        "cumulative_oil": state.oil_produced,
+        "recovery_factor": state.oil_produced / oil_in_place(setup),
+        "cumulative_water_injected": state.water_injected,
+        "pressure_solves": state.pressure_solves,
+        "time_steps": state.steps,
+        "nonlinear_iterations": state.nonlinear_iterations,
+        "step_nonlinear_iterations": state.step_nonlinear_iterations,
+        "water_released": state.water_released,
+        "limiting_effect": STEP_LIMIT_CODES.get(interval.limiting_effect, 0),
+    }
+
+
+def wells_at_record_time(setup, state):
+    """(rates (W,), BHP (W,)) at the state's pressure: a time-dependent interval's own values
+    belong to the end of its backward-Euler step, one step after the report."""
+    mobility = setup.mobility.total(state.saturation)
+    factor = setup.effects.mobility_factor(state.pressure)
+    if factor is not None:
+        mobility = mobility * factor
+    return well_rates(setup.wells, state.controls, state.pressure, mobility)
+
+
+def state_from_record(setup, time, values, count):
+    """The :class:`State` of a record (time [s], {name: array}, number of records) to restart
+    from; the water produced is rebuilt from the balance."""
+    state = initial_state(setup)
+    state.time = float(time)
+    state.saturation = np.asarray(values["water_saturation"], dtype=float).copy()
+    state.well_cumulative_water = np.asarray(values["well_cumulative_water"], dtype=float).copy()
+    state.well_cumulative_oil = np.asarray(values["well_cumulative_oil"], dtype=float).copy()
+    state.water_injected = float(values["cumulative_water_injected"])
+    state.oil_produced = float(values["cumulative_oil"])
+    in_place = setup.pore_volume @ (state.saturation - setup.initial_saturation)
+    state.water_produced = state.water_injected - in_place - float(values["water_volume_balance"])
+    state.steps = int(values["time_steps"])
+    state.pressure_solves = int(values["pressure_solves"])
+    state.nonlinear_iterations = int(values["nonlinear_iterations"])
+    state.water_released = _finite_or_zero(values.get("water_released"))
+    state.water_produced += state.water_released
+    if setup.effects.time_dependent or setup.effects.phase_form:
+        # the old pressure of a time-dependent step; the upwind directions of the phase form
+        state.pressure = np.asarray(values["pressure"], dtype=float).copy()
+    state.reports = count
+    state.controls = np.asarray(values["well_control"], dtype=np.int64).ravel().copy()
+    return state
+
+
+def _finite_or_zero(value):
+    value = np.nan if value is None else float(np.asarray(value))
+    return value if np.isfinite(value) else 0.0
+
+
+def static_arrays(setup):
+    """Per-particle arrays stored once in the output: volumes [m^3], porosity, permeability
+    [m^2] (tr K / d), region, initial saturation."""
+    d = setup.cloud.dimension
+    return {"volume": setup.bulk_volume, "pore_volume": setup.pore_volume,
+            "porosity": setup.pore_volume / setup.bulk_volume,
+            "permeability": np.trace(setup.permeability, axis1=1, axis2=2) / d,
+            "region": setup.cloud.region.astype(np.int32),
+            "initial_water_saturation": setup.initial_saturation}
+
+
+def variable_attributes():
+    """CF flag attributes of the coded record variables (``limiting_effect``)."""
+    meanings = {}
+    for name, code in STEP_LIMIT_CODES.items():
+        meanings.setdefault(code, []).append(name.replace(" ", "_"))
+    codes = sorted(meanings)
+    return {"limiting_effect": {"flag_values": np.array(codes, dtype=np.int32),
+                                "flag_meanings": " ".join("_or_".join(meanings[c]) for c in codes)}}
+
+
+def global_attributes(case, setup):
+    """The run's global NetCDF attributes: the scene, the version, what was built."""
+    return {
+        "title": str(getattr(case, "title", "") or ""),
+        "scene": case.text,
+        "scene_path": str(case.path),
+        "resim_version": __version__,
+        "scheme": setup.system.scheme.name,
+        "mode": str(case.mode),
+        "smoothing_ratio": float(setup.cloud.smoothing_ratio),
+        "effects": ",".join(setup.effects.names),
+        "terms": ",".join(setup.effects.terms),
+        "n_particles": int(setup.cloud.n_particles),
+        "Conventions": "CF-1.8",
+    }

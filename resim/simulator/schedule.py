@@ -1,0 +1,68 @@
+"""Report times, the end of the run, pore volumes injected and compressible step lengths.
+
+A schedule gives its end and report cadence in time [s] or in pore volumes injected
+(PVI); report times are hit exactly (a transport sub-step is shortened to land on them).
+"""
+
+import numpy as np
+
+from .errors import SimulationError
+
+REPORT_TOLERANCE = 1e-9
+"""Relative slack of report-time arithmetic (a time within it of a report is on it)."""
+
+
+def next_report_time(time, every):
+    """The first multiple of ``every`` [s] after ``time`` [s]."""
+    return (np.floor(time / every + REPORT_TOLERANCE) + 1) * every
+
+
+def is_report_time(time, every):
+    """True if ``time`` [s] is (to the tolerance) a multiple of ``every`` [s]."""
+    return abs(time / every - np.rint(time / every)) < REPORT_TOLERANCE
+
+
+def pvi(setup, state):
+    """Pore volumes of water injected."""
+    return state.water_injected / setup.total_pore_volume
+
+
+def next_target(setup, state, injection_rate):
+    """(time of the next report or of the end [s], True if it is the end).
+
+    injection_rate: the water entering from outside now [m^3/s] (converts PVI to time).
+    """
+    schedule = setup.case.schedule
+    candidates = []
+    if schedule.report_every:
+        candidates.append((next_report_time(state.time, schedule.report_every), False))
+    if schedule.report_every_pvi and injection_rate > 0:
+        current = pvi(setup, state)
+        k = np.floor(current / schedule.report_every_pvi + REPORT_TOLERANCE) + 1
+        candidates.append((state.time + (k * schedule.report_every_pvi - current) *
+                           setup.total_pore_volume / injection_rate, False))
+    if schedule.end:
+        candidates.append((schedule.end, True))
+    if schedule.end_pvi:
+        if injection_rate <= 0:
+            raise SimulationError("schedule.end_pvi needs water injection, but no water enters")
+        candidates.append((state.time + (schedule.end_pvi - pvi(setup, state)) *
+                           setup.total_pore_volume / injection_rate, True))
+    target, is_end = min(candidates, key=lambda c: (c[0], not c[1]))
+    ends = [c for c in candidates if c[1]]
+    if ends and abs(ends[0][0] - target) <= REPORT_TOLERANCE * max(target, 1.0):
+        return ends[0][0], True
+    return target, is_end
+
+
+def pressure_step_length(setup, time):
+    """Backward-Euler step [s] of a time-dependent pressure update at ``time`` [s]: the
+    pressure interval, cut at the next report time and the end (reports in PVI stop the
+    transport earlier)."""
+    schedule = setup.case.schedule
+    length = setup.case.numerics.pressure_interval
+    if schedule.report_every:
+        length = min(length, next_report_time(time, schedule.report_every) - time)
+    if schedule.end:
+        length = min(length, schedule.end - time)
+    return max(length, setup.case.numerics.min_step)

@@ -1,0 +1,46 @@
+"""The control rules of the wells, applied after each pressure solve of an update.
+
+A rate well whose BHP passes its limit (an injector above it, a producer below it)
+switches to BHP control; a BHP well whose rate exceeds its target switches back to rate
+control; a BHP well that would flow the wrong way (a producer injecting, an injector
+producing) is shut unless cross-flow is allowed, and a shut well reopens when its
+particle pressure is on the right side of its BHP again. A well shut during a pressure
+update stays shut until the next update: reopening it at once would cycle.
+"""
+
+import numpy as np
+
+from .wells import WellControl
+
+
+def switch_controls(wells, controls, pressure, rates, bhp, shut_now):
+    """(new controls (W,), changed) after the rules; shut_now: indices of wells shut in this
+    update (updated in place)."""
+    new_controls = controls.copy()
+    for k, well in enumerate(wells):
+        if k in shut_now:
+            continue
+        new = next_control(well, controls[k], pressure[well.particle], rates[k], bhp[k])
+        if new == WellControl.SHUT:
+            shut_now.add(k)
+        new_controls[k] = new
+    return new_controls, not np.array_equal(new_controls, controls)
+
+
+def next_control(well, control, particle_pressure, rate, bhp):
+    """The control of ``well`` after one solve at its particle pressure, rate and BHP."""
+    injector = well.is_injector
+    if control == WellControl.RATE:
+        if well.bhp_limit is not None and ((injector and bhp > well.bhp_limit) or
+                                           (not injector and bhp < well.bhp_limit)):
+            return WellControl.BHP
+        return WellControl.RATE
+    if control == WellControl.BHP:
+        wrong_way = (rate < 0) if injector else (rate > 0)
+        if wrong_way and not well.allow_crossflow:
+            return WellControl.SHUT
+        if well.rate is not None and abs(rate) > well.rate:
+            return WellControl.RATE
+        return WellControl.BHP
+    reopen = particle_pressure < well.active_bhp if injector else particle_pressure > well.active_bhp
+    return WellControl.BHP if reopen else WellControl.SHUT

@@ -1,0 +1,43 @@
+import numpy as np
+import pytest
+
+from resim.fluids.mobility import (PhaseMobility, fractional_flow, max_fractional_flow_derivative,
+                                   phase_mobilities, total_mobility)
+from resim.fluids.relperm import CoreyRelPerm, TableRelPerm
+
+MU_W, MU_O = 1e-3, 5e-3  # Pa s
+
+
+def corey():
+    return CoreyRelPerm(swc=0.2, sor=0.15, nw=2.5, no=1.8, krw_max=0.6, kro_max=0.9)
+
+
+def table():
+    return TableRelPerm(sw=[0.1, 0.3, 0.5, 0.8, 0.9], krw=[0.0, 0.05, 0.2, 0.6, 0.6],
+                        kro=[1.0, 0.5, 0.2, 0.0, 0.0])
+
+
+def central_difference(function, sw, step=1e-6):
+    return (function(sw + step) - function(sw - step)) / (2 * step)
+
+
+def test_mobilities_and_fractional_flow():
+    model, sw = corey(), np.linspace(0, 1, 11)
+    lam_w, lam_o = phase_mobilities(model, sw, MU_W, MU_O)
+    assert np.allclose(total_mobility(model, sw, MU_W, MU_O), lam_w + lam_o)
+    assert np.allclose(fractional_flow(model, sw, MU_W, MU_O), lam_w / (lam_w + lam_o))
+    with pytest.raises(ValueError, match="mu_o"):
+        fractional_flow(model, sw, MU_W, 0.0)
+
+
+def test_max_fractional_flow_derivative_of_linear_curves():
+    swc, sor = 0.2, 0.1
+    linear = CoreyRelPerm(swc=swc, sor=sor, nw=1, no=1)  # equal viscosities: f = Se
+    assert max_fractional_flow_derivative(linear, 1e-3, 1e-3) == pytest.approx(1 / (1 - swc - sor),
+                                                                                 rel=1e-12)
+
+
+def test_max_fractional_flow_derivative_of_quadratic_corey():
+    # f = S^2 / (S^2 + (1-S)^2); f' = 2 S (1-S) / (S^2 + (1-S)^2)^2, largest at S = 1/2: 2
+    model = CoreyRelPerm(swc=0, sor=0, nw=2, no=2)
+    assert max_fractional_flow_derivative(model, 1e-3, 1e-3) == pytest.approx(2.0, rel=1e-10)

@@ -1,0 +1,153 @@
+import numpy as np
+import pytest
+import xarray as xr
+
+from resim.io.netcdf import (MISSING_INTEGER, RECORD_VARIABLES, STATIC_VARIABLES, TimeSeriesWriter,
+                          open_results, read_last_state)
+
+N_PARTICLES, WELLS = 6, ["INJ", "PROD"]
+DAY = 86400.0
+
+
+def positions(dimension=2):
+    return np.random.default_rng(1).random((N_PARTICLES, dimension))
+
+
+def make_writer(path, dimension=2, **kwargs):
+    return TimeSeriesWriter(path, positions(dimension), WELLS,
+                            global_attrs={"scene": "[grid]\nnx = 3\n", "resim_version": "0.1.0",
+                                          "scheme": "consistent", "effects": ["wells"],
+                                          "terms": 2},
+                            particle_attrs={"volume": np.full(N_PARTICLES, 0.5),
+                                            "porosity": np.full(N_PARTICLES, 0.2)}, **kwargs)
+
+
+def record(k):
+    """A full record whose values depend on the record number ``k``."""
+    return {
+        "pressure": 1e7 + k + np.arange(N_PARTICLES),
+        "water_saturation": np.full(N_PARTICLES, 0.1 * k),
+        "well_water_rate": np.array([-1e-3, 5e-4 * k]), "well_oil_rate": np.array([0.0, 1e-3]),
+        "well_bhp": np.array([2e7, 1e7]), "well_water_cut": np.array([np.nan, 0.3 * k]),
+        "well_cumulative_water": np.array([-86.4 * k, 43.2 * k]),
+        "well_cumulative_oil": np.array([0.0, 86.4 * k]), "well_control": np.array([0, 1]),
+        "pvi": 0.01 * k, "water_volume_balance": 1e-9, "water_volume_balance_relative": 1e-12,
+        "field_oil_rate": 1e-3, "field_water_rate": 5e-4 * k, "field_water_cut": 0.3 * k,
+        "cumulative_oil": 86.4 * k, "recovery_factor": 0.02 * k,
+        "cumulative_water_injected": 86.4 * k, "pressure_solves": 10 * k, "time_steps": 10 * k,
+        "nonlinear_iterations": 0, "step_nonlinear_iterations": k, "water_released": 0.5 * k,
+        "limiting_effect": k % 4,
+    }
+
+
+def test_round_trip_values_units_and_dimensions(tmp_path):
+    path = tmp_path / "run.nc"
+    writer = make_writer(path)
+    for k in range(3):
+        writer.append(k * DAY, record(k))
+        with xr.open_dataset(path, engine="h5netcdf") as dataset:  # readable after every append
+            assert dataset.sizes["time"] == k + 1
+            assert np.allclose(dataset["pressure"].values[k], record(k)["pressure"])
+    dataset = open_results(path)
+    assert dict(dataset.sizes) == {"time": 3, "particle": N_PARTICLES, "well": 2}
+    assert np.allclose(dataset["time"].values, [0, DAY, 2 * DAY])
+    assert list(dataset["well"].values) == WELLS
+    assert np.allclose(dataset["x"].values, positions()[:, 0])
+    assert "z" not in dataset.variables
+    for name, spec in RECORD_VARIABLES.items():
+        assert dataset[name].dims == spec.dimensions
+        expected = np.array([record(k)[name] for k in range(3)])
+        assert np.allclose(dataset[name].values, expected, equal_nan=True), name
+    assert dataset["well_control"].dtype.kind == "i"
+    # a 2-D model's particles carry its thickness: bulk volumes are m3 there too
+    assert dataset["volume"].attrs["units"] == "m3"
+    assert dataset["pressure"].attrs["units"] == "Pa"
+    assert dataset["time"].attrs["units"] == "s"
+    for name, variable in dataset.variables.items():
+        assert {"units", "long_name"} <= set(variable.attrs), name
+    assert dataset.attrs["scene"] == "[grid]\nnx = 3\n"
+    assert dataset.attrs["effects"] == "['wells']" and dataset.attrs["terms"] == "2"
+
+
+def test_three_dimensional_positions_give_z(tmp_path):
+    TimeSeriesWriter(tmp_path / "run.nc", positions(3), [])
+    dataset = open_results(tmp_path / "run.nc")
+    assert np.allclose(dataset["z"].values, positions(3)[:, 2])
+    assert dataset.sizes["well"] == 0 and dataset.sizes["time"] == 0
+
+
+def test_missing_entries_are_filled(tmp_path):
+    writer = make_writer(tmp_path / "run.nc")
+    writer.append(0.0, {"pressure": np.ones(N_PARTICLES), "pvi": 0.0})
+    dataset = open_results(tmp_path / "run.nc")
+    assert np.isnan(dataset["water_saturation"].values).all()
+    assert (dataset["time_steps"].values == MISSING_INTEGER).all()
+
+
+def test_reopen_continues_and_read_last_state(tmp_path):
+    path = tmp_path / "run.nc"
+    writer = make_writer(path)
+    writer.append(0.0, record(0))
+    writer.append(DAY, record(1))
+    reopened = TimeSeriesWriter.reopen(path)
+    assert (reopened.n_particles, reopened.n_wells, reopened.n_records) == (N_PARTICLES, 2, 2)
+    reopened.append(2 * DAY, record(2))
+    time, state, n_records = read_last_state(path)
+    assert (time, n_records) == (2 * DAY, 3)
+    assert set(state) == set(RECORD_VARIABLES)
+    assert np.allclose(state["pressure"], record(2)["pressure"])
+    assert state["time_steps"] == 20
+    with pytest.raises(ValueError, match="report times must increase"):
+        reopened.append(2 * DAY, record(3))
+
+
+def test_empty_file_has_no_last_state(tmp_path):
+    make_writer(tmp_path / "run.nc")
+    assert read_last_state(tmp_path / "run.nc") == (None, {}, 0)
+
+
+def test_unknown_and_misshapen_record_entries_raise(tmp_path):
+    writer = make_writer(tmp_path / "run.nc")
+    with pytest.raises(ValueError, match="unknown record variables \\['oil_saturation'\\]"):
+        writer.append(0.0, {"oil_saturation": np.zeros(N_PARTICLES)})
+    with pytest.raises(ValueError, match="pressure must have shape \\(6,\\)"):
+        writer.append(0.0, {"pressure": np.zeros(N_PARTICLES + 1)})
+    with pytest.raises(ValueError, match="well_control must hold integers"):
+        writer.append(0.0, {"well_control": np.array([0.5, 1])})
+    assert writer.n_records == 0  # nothing was written by the failed appends
+
+
+def test_constructor_validation(tmp_path):
+    path = tmp_path / "run.nc"
+    with pytest.raises(ValueError, match="unknown particle attribute 'volumes'"):
+        TimeSeriesWriter(path, positions(), WELLS, particle_attrs={"volumes": np.ones(6)})
+    with pytest.raises(ValueError, match="porosity must have shape"):
+        TimeSeriesWriter(path, positions(), WELLS, particle_attrs={"porosity": np.ones(5)})
+    with pytest.raises(ValueError, match="unique"):
+        TimeSeriesWriter(path, positions(), ["P", "P"])
+    with pytest.raises(ValueError, match="particle_positions"):
+        TimeSeriesWriter(path, np.zeros((3, 4)), WELLS)
+    make_writer(path)
+    with pytest.raises(FileExistsError, match="overwrite=True"):
+        make_writer(path)
+    make_writer(path, overwrite=True)
+
+
+def test_static_variable_table_is_complete():
+    for spec in list(RECORD_VARIABLES.values()) + list(STATIC_VARIABLES.values()):
+        assert spec.units and spec.long_name
+
+
+def test_an_interrupted_append_is_ignored_and_overwritten(tmp_path):
+    import h5netcdf
+
+    path = tmp_path / "run.nc"
+    writer = make_writer(path)
+    writer.append(0.0, record(0))
+    writer.append(DAY, record(1))
+    with h5netcdf.File(path, "a") as f:  # a crash after extending, before writing the time
+        f.resize_dimension("time", 3)
+    assert read_last_state(path)[2] == 2 and writer.n_records == 2
+    writer.append(2 * DAY, record(2))
+    dataset = open_results(path)
+    assert dataset.sizes["time"] == 3 and dataset["time"].values[-1] == 2 * DAY
