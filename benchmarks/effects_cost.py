@@ -28,8 +28,12 @@ import argparse
 import time
 from pathlib import Path
 
+from resim import numba_cache
+
+numba_cache.configure()   # this script owns its process: key numba's cache by resim's sources
+
+from resim.scene.effect_sections import read_effects
 from resim.scene.reader import load_case
-from resim.scene.effect_sections import EffectSpecs, read_compressibility, read_pressure_dependence
 from resim.simulator.run import run
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
@@ -37,31 +41,23 @@ CASES = Path(__file__).resolve().parents[1] / "cases"
 
 def without(case, name):
     """The case with effect ``name`` removed (its parameters dropped)."""
-    specs = case.effects
-    names = [n for n in specs.names if n != name]
-    kept = {section: getattr(specs, section) for section in
-            ("gravity", "capillarity", "compressibility", "pressure_dependence")
-            if getattr(specs, section) is not None and section.replace("_", "-") in names}
-    case.effects = EffectSpecs(names, **kept)
+    case.effects.pop(name, None)
     return case
 
 
-def with_effect(case, name, spec):
-    specs = case.effects
-    kept = {section: getattr(specs, section) for section in
-            ("gravity", "capillarity", "compressibility", "pressure_dependence")
-            if getattr(specs, section) is not None}
-    kept[name.replace("-", "_")] = spec
-    case.effects = EffectSpecs([*specs.names, name], **kept)
+def with_effect(case, name, section):
+    """The case with effect ``name`` added, its parameters read from a section table."""
+    case.effects.update(read_effects({"effects": [name], name.replace("-", "_"): section}))
     return case
 
 
-def pairs(quick):
-    """(effect, label, case factory) of every run, in order."""
+def pairs(quick, smoke=False):
+    """(effect, label, case factory) of every run, in order; ``smoke``: tiny clouds and short
+    runs that only check the driver works."""
     def cross_section(*kept):
         case = load_case(CASES / "cross_section_waterflood.toml")
-        if quick:
-            case.particles.spacing = 6.0
+        if quick or smoke:
+            case.particles.spacing = 15.0 if smoke else 6.0
         for name in ("gravity", "capillarity"):
             if name not in kept:
                 without(case, name)
@@ -69,21 +65,25 @@ def pairs(quick):
 
     def compressible(on):
         case = load_case(CASES / "quarter_five_spot.toml")
-        case.particles.spacing = 20.0 if quick else 10.0
-        case.schedule.end_pvi = 0.3
+        case.particles.spacing = 60.0 if smoke else 20.0 if quick else 10.0
+        case.schedule.end_pvi = 0.05 if smoke else 0.3
+        case.schedule.report_every_pvi = min(case.schedule.report_every_pvi,
+                                             case.schedule.end_pvi)
         case.numerics.pressure_interval = 10 * 86400.0
         if on:
-            with_effect(case, "compressibility", read_compressibility(
-                {"rock": "5e-10 1/Pa", "water": "4e-10 1/Pa", "oil": "1.5e-9 1/Pa"}))
+            with_effect(case, "compressibility",
+                        {"rock": "5e-10 1/Pa", "water": "4e-10 1/Pa", "oil": "1.5e-9 1/Pa"})
         return case
 
     def stress(method=None):
         case = load_case(CASES / "stress_sensitive.toml")
-        if quick:
-            case.particles.spacing *= 2
+        if quick or smoke:
+            case.particles.spacing *= 4 if smoke else 2
+        if smoke:
+            case.schedule.end_pvi = case.schedule.report_every_pvi = 0.05
         if method is None:
             return without(case, "pressure-dependence")
-        case.effects.pressure_dependence.method = method
+        case.effects["pressure-dependence"].method = method
         return case
 
     return [
@@ -116,8 +116,10 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="coarser clouds")
     parser.add_argument("--repeat", type=int, default=1, help="best of N wall times")
+    parser.add_argument("--smoke", action="store_true",
+                        help="tiny clouds and short runs: checks the driver, measures nothing")
     args = parser.parse_args()
-    runs = pairs(args.quick)
+    runs = pairs(args.quick, args.smoke)
     timed(runs[0][2], 1)                       # warm-up: numba caches, imports
     print("| effect | run | wall [s] | pressure [s] | transport [s] | steps | pressure solves "
           "| nonlinear it. | ratio to without |")

@@ -29,6 +29,10 @@ import subprocess
 import sys
 import time
 
+from resim import numba_cache
+
+numba_cache.configure()   # this script owns its process: key numba's cache by resim's sources
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_CASE = os.path.join(os.path.dirname(HERE), "cases", "quarter_five_spot.toml")
 
@@ -110,7 +114,7 @@ def scenario_of(case):
 
     coarse = copy.deepcopy(case)
     coarse.particles.spacing = float(min(case.model.geometry.lengths)) / 10.0
-    _, rock = coarse.build()
+    _, rock = coarse.model.build(coarse.particles)
     porosity, permeability = rock.porosity, rock.permeability
     if np.ptp(porosity) > 1e-12 * porosity.max() or \
             np.ptp(permeability[:, 0, 0]) > 1e-12 * permeability[:, 0, 0].max() or \
@@ -118,6 +122,7 @@ def scenario_of(case):
             np.ptp(permeability[:, 1, 1] - permeability[:, 0, 0]) > 0:
         raise ValueError("the open-DARTS comparison model needs a homogeneous isotropic rock")
     geometry, relperm = case.model.geometry, case.relperm
+    gravity = case.effects.get("gravity")   # densities matter to the peer only with gravity
     wells = [{"name": w.name, "type": w.type, "position": [float(v) for v in w.position],
               "rate": w.rate, "bhp": w.bhp, "bhp_limit": w.bhp_limit, "radius": w.radius,
               "skin": w.skin} for w in case.wells]
@@ -126,8 +131,8 @@ def scenario_of(case):
         "thickness": float(geometry.thickness),
         "permeability": float(permeability[0, 0, 0]), "porosity": float(porosity[0]),
         "water_viscosity": case.fluid.water.viscosity, "oil_viscosity": case.fluid.oil.viscosity,
-        "water_density": case.fluid.water.density or 1000.0,
-        "oil_density": case.fluid.oil.density or 800.0,
+        "water_density": gravity.water_density if gravity else 1000.0,
+        "oil_density": gravity.oil_density if gravity else 800.0,
         "swc": relperm.swc, "sor": relperm.sor, "nw": relperm.nw, "no": relperm.no,
         "krw_max": relperm.krw_max, "kro_max": relperm.kro_max,
         "initial_water_saturation": case.initial.water_saturation,

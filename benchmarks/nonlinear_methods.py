@@ -29,6 +29,10 @@ import os
 import time
 from pathlib import Path
 
+from resim import numba_cache
+
+numba_cache.configure()   # this script owns its process: key numba's cache by resim's sources
+
 import numpy as np
 
 from resim.scene.reader import load_case
@@ -44,13 +48,15 @@ BAR = 1e5
 def load(path, method, spacing=None, end_pvi=None):
     """The case of ``path`` with the nonlinear ``method`` (and a spacing [m], end PVI)."""
     case = load_case(path)
-    if case.effects.pressure_dependence is None:
+    if "pressure-dependence" not in case.effects:
         raise SystemExit(f"{path}: the scene does not call for 'pressure-dependence'")
-    case.effects.pressure_dependence.method = method
+    case.effects["pressure-dependence"].method = method
     if spacing is not None:
         case.particles.spacing = spacing
     if end_pvi is not None:
         case.schedule.end_pvi = end_pvi
+        if case.schedule.report_every_pvi is not None:
+            case.schedule.report_every_pvi = min(case.schedule.report_every_pvi, end_pvi)
     return case
 
 
@@ -127,8 +133,8 @@ def main(argv=None):
     case = load(args.case, METHODS[0], args.spacing, args.end_pvi)
     load_average = ", ".join(f"{v:.2f}" for v in os.getloadavg())
     print(f"case {args.case}: {case.particles.spacing:g} m spacing, to {case.schedule.end_pvi} PVI; "
-          f"c_k = {case.effects.pressure_dependence.permeability_coefficient:g} 1/Pa, "
-          f"c_mu = {case.effects.pressure_dependence.viscosity_coefficient:g} 1/Pa")
+          f"c_k = {case.effects['pressure-dependence'].permeability_coefficient:g} 1/Pa, "
+          f"c_mu = {case.effects['pressure-dependence'].viscosity_coefficient:g} 1/Pa")
     print(f"CPUs {os.cpu_count()}, load average {load_average}; warm-up {warm_up(args.case):.1f} s "
           f"(not counted)", flush=True)
     results = {}

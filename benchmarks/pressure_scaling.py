@@ -11,6 +11,10 @@ yardstick) so that the peak resident set size (ru_maxrss) is per size. Each
 subprocess first solves a tiny problem to load/compile the numba kernels and to
 import the linear-solver back ends; that warm-up is not counted in any timing.
 
+from resim import numba_cache
+
+numba_cache.configure()   # this script owns its process: key numba's cache by resim's sources
+
 Run ``python benchmarks/pressure_scaling.py --help`` for the options; see
 benchmarks/README.md for what the columns mean.
 """

@@ -1,5 +1,9 @@
 """The effects layer: physics a scene may call for, each a plug-in built only when named.
 
+Owns the :class:`~resim.effects.base.Effect` base class with its neutral hooks, the
+parameter description the scene reads (``base``), the registry of effects and their
+composition (this module) and one module per effect.
+
 An effect contributes terms to the pressure equation and to the transport through the
 hooks of :class:`resim.effects.base.Effect`; the stepper composes the active ones
 (:class:`ActiveEffects`) and never asks for an effect by name. An effect a scene does not

@@ -78,7 +78,7 @@ class Capillarity(Effect):
         "brooks-corey": (Parameter("entry_pressure", "pressure"),
                          Parameter("pore_size_index"),
                          Parameter("max_pressure", "pressure", None)),
-        "van-genuchten": (Parameter("alpha", "compressibility"), Parameter("n"),
+        "van-genuchten": (Parameter("alpha", "inverse pressure"), Parameter("n"),
                           Parameter("max_pressure", "pressure", None)),
         "table": (Parameter("sw", kind="quantities"),
                   Parameter("pc", "pressure", kind="quantities")),

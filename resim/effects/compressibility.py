@@ -41,7 +41,7 @@ class Compressibility(Effect):
 
     name = "compressibility"
     terms = ("pressure:accumulation", "transport:expansion")
-    schema = tuple(Parameter(key, "compressibility", lower=0.0, upper=1e-6)
+    schema = tuple(Parameter(key, "inverse pressure", lower=0.0, upper=1e-6)
                    for key in ("rock", "water", "oil"))
     Parameters = CompressibilityParameters
     stores_fluid = True

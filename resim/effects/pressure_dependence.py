@@ -46,9 +46,9 @@ class PressureDependence(Effect):
 
     name = "pressure-dependence"
     schema = (Parameter("reference_pressure", "pressure"),
-              Parameter("permeability_coefficient", "compressibility", 0.0, lower=-1e-4,
+              Parameter("permeability_coefficient", "inverse pressure", 0.0, lower=-1e-4,
                         upper=1e-4),
-              Parameter("viscosity_coefficient", "compressibility", 0.0, lower=-1e-4,
+              Parameter("viscosity_coefficient", "inverse pressure", 0.0, lower=-1e-4,
                         upper=1e-4),
               Parameter("method", kind="choice", choices=("newton", "picard"), default="newton"))
     Parameters = PressureDependenceParameters

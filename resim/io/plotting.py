@@ -1,4 +1,4 @@
-"""PNG figures of a simulation's NetCDF results (:mod:`resim.output` layout).
+"""PNG figures of a simulation's NetCDF results (:mod:`resim.io.netcdf` layout).
 
 Results are SI; figures show engineering units: days, bar, m3/day. Figures are drawn on
 ``matplotlib.figure.Figure`` objects with the Agg canvas, so plotting neither needs a display

@@ -1,6 +1,6 @@
 """The particle cloud: points, volumes, boundary tags and neighbour lists.
 
-A :class:`Cloud` is immutable data. Generators live in :mod:`resim.cloud_generators`.
+A :class:`Cloud` is immutable data. Generators live in :mod:`resim.meshless.generators`.
 
 Data contract (N particles in d = 1, 2 or 3 dimensions):
 

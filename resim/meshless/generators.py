@@ -1,6 +1,6 @@
 """Generators of particle clouds.
 
-Every generator returns a :class:`resim.cloud.Cloud` with neighbour lists for
+Every generator returns a :class:`resim.meshless.cloud.Cloud` with neighbour lists for
 ``h = smoothing_ratio * spacing``.
 
 Volumes: lattice clouds (uniform, perturbed, smoothly distorted) carry the

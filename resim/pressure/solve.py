@@ -32,7 +32,7 @@ class PressureSolveInfo:
 
 
 class FrozenMobilityProblem:
-    """Adapter for :mod:`resim.nonlinear`: the linear system with M frozen at x."""
+    """Adapter for :mod:`resim.pressure.nonlinear`: the linear system with M frozen at x."""
 
     def __init__(self, system, mobility, source):
         self.system, self.mobility, self.source = system, mobility, source
@@ -53,7 +53,7 @@ def solve_pressure(points, mobility, *, dirichlet=None, neumann=None, source=Non
     [Pa]; neumann: (mask (N,), outward normals (k, d), outward flux -(M grad p).n (k,)) [m/s];
     source: g per unit volume (N,) [1/s]; scheme: "scalar", "split", "tensor", "consistent"
     or "default"; smoothing: the ratio c = h/spacing; volumes: (N,) [m**d].
-    Extras: solver (see :mod:`resim.linear_solvers`), nonlinear "newton" or "picard",
+    Extras: solver (see :mod:`resim.pressure.linear_solvers`), nonlinear "newton" or "picard",
     rtol, initial pressure guess (N,), return_info -> (pressure, PressureSolveInfo).
     Without any Dirichlet particle the solution has zero volume-weighted mean.
     """

@@ -13,7 +13,7 @@ A model file has two tables (values SI numbers or strings with units)::
     type = "constant"             # constant | anisotropic | lognormal | inclusion | file
     value = "300 mD"
 
-(field types: :mod:`resim.property_fields`). :meth:`ReservoirModel.build_cloud`
+(field types: :mod:`resim.scene.property_fields`). :meth:`ReservoirModel.build_cloud`
 makes the particle cloud of a :class:`Particles` recipe and
 :meth:`ReservoirModel.rock` evaluates the fields at its particles as a :class:`Rock`.
 """
@@ -93,7 +93,7 @@ class Particles:
 
 @dataclass
 class ReservoirModel:
-    """Geometry and rock property fields (see :mod:`resim.property_fields`)."""
+    """Geometry and rock property fields (see :mod:`resim.scene.property_fields`)."""
 
     geometry: Geometry
     porosity: object

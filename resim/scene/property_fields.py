@@ -156,7 +156,7 @@ class InclusionField:
     """``inclusion`` value in the sphere (centre (d,) [m], radius [m]), ``background`` outside.
 
     Inside means region 1 or on the interface, as tagged by
-    :func:`resim.cloud_generators.inclusion_lattice`.
+    :func:`resim.meshless.generators.inclusion_lattice`.
     """
 
     background: float

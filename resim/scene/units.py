@@ -15,7 +15,7 @@ Reading values out of parsed TOML tables, with the key named in every error, is
 :mod:`resim.scene.toml_values`.
 
 SI targets: length m, area/permeability m**2, viscosity Pa s, pressure Pa, rate
-m**3/s, volume m**3, time s, density kg/m**3, angle rad, dimensionless 1, compressibility 1/Pa.
+m**3/s, volume m**3, time s, density kg/m**3, angle rad, dimensionless 1, inverse pressure 1/Pa.
 """
 
 import math
@@ -48,7 +48,7 @@ DIMENSIONS = {
     "density": ("kg/m**3", "1000 kg/m3"),
     "angle": ("radian", "30 deg"),
     "dimensionless": ("dimensionless", "0.2"),
-    "compressibility": ("1/Pa", "1e-5 1/bar"),
+    "inverse pressure": ("1/Pa", "1e-5 1/bar"),
     "acceleration": ("m/s**2", "9.80665 m/s^2"),
 }
 """Dimension name -> (SI unit, example shown in error messages)."""

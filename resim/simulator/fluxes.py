@@ -50,7 +50,7 @@ def recover_fluxes(matrix, pressure, bulk_volumes, net_outflow, fixed_mask, solv
     matrix: the scheme's system matrix S (N, N) without source terms [1/(Pa s)];
     pressure (N,) [Pa]; bulk_volumes (N,) [m^3]; fixed_mask (N,) True where the
     pressure is prescribed (those particles absorb the remainder); solver: a name or a
-    :class:`resim.linear_solvers.ReusedPreconditioner` (tolerance RECOVERY_TOLERANCE).
+    :class:`resim.pressure.linear_solvers.ReusedPreconditioner` (tolerance RECOVERY_TOLERANCE).
     """
     return recover_phase_fluxes([(matrix, None)], pressure, bulk_volumes, net_outflow,
                                 fixed_mask, solver)
@@ -59,7 +59,7 @@ def recover_fluxes(matrix, pressure, bulk_volumes, net_outflow, fixed_mask, solv
 def recover_phase_fluxes(pieces, pressure, bulk_volumes, net_outflow, fixed_mask, solver="auto"):
     """As :func:`recover_fluxes` for a sum of operators: pieces [(S_a (N, N), shift_a (N,) or
     None)], the initial flux the sum of the antisymmetric parts of V S_a on the potentials
-    p - shift_a (the phase form of :mod:`resim.pressure_terms`). All S_a share one pattern.
+    p - shift_a (the phase form of :mod:`resim.simulator.pressure_equation`). All S_a share one pattern.
     """
     initial = weights = None
     for matrix, shift in pieces:

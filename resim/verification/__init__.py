@@ -1,5 +1,9 @@
 """Verification of the meshless pressure schemes against Lukyanov & Vuik (2017), Section 5.
 
+Owns the experiments of ``resim verify`` and the analytic solutions they and the tests
+compare with (manufactured pressures, the Buckley-Leverett solution). May import
+:mod:`resim.meshless`, :mod:`resim.pressure`, :mod:`resim.fluids` and :mod:`resim.constants`.
+
 Computations (plain data out, callable on tiny sizes from tests):
 
 =====================  ==================================================================

@@ -1,4 +1,4 @@
-"""Reservoir model files, property fields and rock (resim.reservoir_model, resim.property_fields)."""
+"""Reservoir model files, property fields and rock (resim.scene.model, resim.scene.property_fields)."""
 
 import numpy as np
 import pytest

@@ -26,7 +26,7 @@ DAY = 86400.0
     ("20 %", "dimensionless", 0.2),
     ("40 deg", "angle", 40 * math.pi / 180),
     ("1000 kg/m3", "density", 1000.0),
-    ("1e-5 1/bar", "compressibility", 1e-10),
+    ("1e-5 1/bar", "inverse pressure", 1e-10),
     ("10 ft", "length", 3.048),
     ("1e3 m", "length", 1000.0),
 ])

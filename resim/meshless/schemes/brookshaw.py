@@ -6,7 +6,7 @@ For a scalar coefficient m (N,) it adds to ``data`` the values of ``-L`` with::
             - 2 tau_I m_I (sum_J g_IJ (p_J - p_I)) . N_I
 
 tau_I = tr(A_I^-1)/n, omega_IJ = V_J F_IJ, g_IJ the corrected gradient weights and
-N_I = sum_J V_J grad W_IJ (see :mod:`resim.pair_geometry`).
+N_I = sum_J V_J grad W_IJ (see :mod:`resim.meshless.pair_geometry`).
 """
 
 import numba

@@ -1,7 +1,7 @@
 """The schemes of Lukyanov & Vuik (2017): ``scalar`` (25), ``split`` (29)-(32), ``tensor`` (31)-(32).
 
 Prescribed-flux particles get the corrected-gradient flux rows of
-:mod:`resim.schemes.gradient_rows` in all three.
+:mod:`resim.meshless.schemes.gradient_rows` in all three.
 """
 
 import numpy as np

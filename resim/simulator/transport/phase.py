@@ -29,6 +29,8 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from .base import Transport
+
 
 @dataclass(frozen=True, eq=False)
 class PairList:
@@ -78,7 +80,7 @@ def pair_list(permeability_matrix, bulk_volumes):
     return PairList(rows[order], cols[order], transmissibility, permeability_matrix.shape[0])
 
 
-class PhaseTransport:
+class PhaseTransport(Transport):
     """The transport of one interval in the phase form (gravity, capillarity).
 
     pairs: the interval's :class:`PairList`; flux (N, N) CSR total pair fluxes [m^3/s];
@@ -99,14 +101,6 @@ class PhaseTransport:
             through = np.maximum(through, self.operator.total_outflow())
         self.advection_rates = through * max_fractional_flow_derivative / pore_volume
         """(N,) CFL rate of the advection [1/s]."""
-
-    @property
-    def external_outflow(self):
-        return self.operator.external_outflow
-
-    @property
-    def expansion(self):
-        return self.operator.expansion
 
     def advance(self, saturation, mobilities, fraction, dt):
         """Saturation (N,) after one explicit step dt [s] with (lambda_w, lambda_o) and f_w

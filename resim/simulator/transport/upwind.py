@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ...fluids.tables import table_lookup
+from .base import Transport
 
 IMPLICIT_GAIN = 8.0
 """Explicit step gain sought by the local implicit step (see module docstring)."""
@@ -41,11 +42,9 @@ IMPLICIT_LIMIT = 0.01
 """Largest fraction of the particles updated implicitly (at least 16 particles)."""
 
 
-class UpwindTransport:
+class UpwindTransport(Transport):
     """The transport of one interval in the plain form: total-flux upwinding, with the local
     implicit particles (see the module docstring)."""
-
-    pairs = None
 
     def __init__(self, flux, water_source, total_source, external_outflow, pore_volume,
                  expansion, max_fractional_flow_derivative, pressure, fraction_table,
@@ -61,14 +60,6 @@ class UpwindTransport:
             rates[self.implicit] = 0.0
         self.advection_rates = rates
         """(N,) CFL rate of the advection [1/s] (zero at the implicit particles)."""
-
-    @property
-    def external_outflow(self):
-        return self.operator.external_outflow
-
-    @property
-    def expansion(self):
-        return self.operator.expansion
 
     def advance(self, saturation, mobilities, fraction, dt):
         """Saturation (N,) after one step dt [s]; ``fraction`` f_w (N,) at ``saturation`` is
