@@ -37,11 +37,13 @@ REGISTRY = {
 
 EFFECT_NAMES = tuple(REGISTRY)
 
-ADVECTION = "advection"
+from .base import StepLimit
+
+ADVECTION = StepLimit.ADVECTION
 """Name of the CFL limit of the total-flux advection."""
 
-STEP_LIMIT_CODES = {"report": 0, "max_step": 0, "pressure step": 0, ADVECTION: 1,
-                    "gravity": 2, "capillarity": 3}
+STEP_LIMIT_CODES = {StepLimit.REPORT: 0, StepLimit.MAX_STEP: 0, StepLimit.PRESSURE_STEP: 0,
+                    ADVECTION: 1, "gravity": 2, "capillarity": 3}
 """What limited a transport step -> its code in the output (0: the schedule or max_step)."""
 
 BASE_TERMS = ("pressure:darcy", "transport:upwind")
@@ -186,4 +188,5 @@ def build_effects(parameters, context, mode="two-phase"):
 
 
 __all__ = ["ActiveEffects", "build_effects", "effect_class", "EFFECT_NAMES", "REGISTRY",
-           "BASE_TERMS", "ADVECTION", "STEP_LIMIT_CODES", "section_names", "effect_taking"]
+           "BASE_TERMS", "ADVECTION", "STEP_LIMIT_CODES", "StepLimit", "section_names",
+           "effect_taking"]

@@ -19,8 +19,18 @@ Arrays are (N,) per particle unless noted; SI units.
 """
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
+
+class StepLimit(StrEnum):
+    """What limits a transport step besides the effects' own limits (named by the effect)."""
+
+    REPORT = "report"
+    MAX_STEP = "max_step"
+    PRESSURE_STEP = "pressure step"
+    ADVECTION = "advection"
+
 
 REQUIRED = object()
 """Default of a :class:`Parameter` that the scene must give."""

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .phases import OIL, WATER
 from .validation import (check_end_points, check_fraction, check_monotone, check_positive,
                          table_column)
 
@@ -183,12 +182,3 @@ def _check_table(sw, krw, kro):
     check_monotone("sw", sw, np.diff(sw) > 0, "strictly increasing")
     check_monotone("krw", krw, np.diff(krw) >= 0, "non-decreasing")
     check_monotone("kro", kro, np.diff(kro) <= 0, "non-increasing")
-
-
-def relative_permeability(relperm, phase, sw):
-    """kr (N,) [-] of ``phase`` (:data:`WATER` or :data:`OIL`) at ``sw`` (N,)."""
-    if phase == WATER:
-        return relperm.water(sw)
-    if phase == OIL:
-        return relperm.oil(sw)
-    raise ValueError(f"phase must be WATER ({int(WATER)}) or OIL ({int(OIL)}); got {phase!r}")

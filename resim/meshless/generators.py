@@ -19,10 +19,11 @@ faces it touches of (dual-cell face area) x (outward normal); its length is
 
 import math
 
+import numba
 import numpy as np
 
 from .cloud import build_cloud
-from .kernel import NORMALISATION, SUPPORT_RATIO
+from .kernel import SUPPORT_RATIO, kernel_value
 
 DEFAULT_SMOOTHING_RATIO = 1.2
 """c = h/dx used when none is given: the smallest support that keeps every lattice
@@ -147,12 +148,25 @@ def cloud_from_points(points, boundary_mask=None, *, spacing=None, volumes=None,
 
 def shepard_volumes(cloud):
     """(N,) volume estimate 1 / sum_J W(|r_I - r_J|, h), the self term included [m**d]."""
-    h, d = cloud.smoothing, cloud.dimension
-    rows = np.repeat(np.arange(cloud.n_particles), cloud.neighbour_counts())
-    z = np.linalg.norm(cloud.points[cloud.neighbour_indices] - cloud.points[rows], axis=1) / h
-    shape = np.where(z <= 1.0, 1 - 1.5 * z**2 + 0.75 * z**3, 0.25 * np.clip(2 - z, 0, None) ** 3)
-    density = np.bincount(rows, weights=shape, minlength=cloud.n_particles) + 1.0
-    return h**d / (NORMALISATION[d] * density)
+    return 1.0 / kernel_sums(cloud.points, cloud.neighbour_offsets, cloud.neighbour_indices,
+                             cloud.smoothing)
+
+
+@numba.njit(cache=True)
+def kernel_sums(points, offsets, indices, smoothing):
+    """(N,) sum_J W(|r_I - r_J|, h) over the neighbours and the particle itself [1/m**d]."""
+    n, d = points.shape
+    sums = np.empty(n)
+    for i in range(n):
+        total = kernel_value(0.0, smoothing, d)
+        for slot in range(offsets[i], offsets[i + 1]):
+            j = indices[slot]
+            r2 = 0.0
+            for a in range(d):
+                r2 += (points[j, a] - points[i, a]) ** 2
+            total += kernel_value(np.sqrt(r2), smoothing, d)
+        sums[i] = total
+    return sums
 
 
 def estimated_spacing(points, volumes=None):

@@ -48,9 +48,13 @@ class Rock:
     permeability: np.ndarray
     thickness: float
 
+    def bulk_volumes(self, cloud):
+        """(N,) bulk volume V_I * thickness of each particle [m**3] (thickness 1 in 3D)."""
+        return cloud.volumes * self.thickness
+
     def pore_volumes(self, cloud):
-        """(N,) pore volume porosity * V_I * thickness of each particle [m**3]."""
-        return self.porosity * cloud.volumes * self.thickness
+        """(N,) pore volume porosity * bulk volume of each particle [m**3]."""
+        return self.porosity * self.bulk_volumes(cloud)
 
 
 @dataclass

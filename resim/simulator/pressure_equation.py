@@ -86,6 +86,10 @@ class PressureTerms:
         if self.phase_form:
             self.reference = hydrostatic
 
+    def total_mobility_at(self, factor):
+        """(N,) lambda_t times a pressure update's mobility factor (N,) (None: 1)."""
+        return self.total_mobility if factor is None else self.total_mobility * factor
+
     def same_upwinding(self, pressure):
         """True if the pressure (N,) [Pa] picks the upwind particles this operator used."""
         return all(np.array_equal(pair, upwind_pair_mobilities(self.system.scheme,

@@ -4,6 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..effects import StepLimit
 from .pressure_update import update_pressure
 from .schedule import is_report_time
 
@@ -17,7 +18,7 @@ class PressureReport:
     well_bhp: np.ndarray
     balance_correction: float
     transport: object = None
-    limiting_effect: str = "report"
+    limiting_effect: str = StepLimit.REPORT
 
 
 def run_pressure_only(setup, state, on_report):

@@ -44,10 +44,6 @@ class WellSolveResult:
     def matrix(self):
         return self.assembled.matrix
 
-    def total_mobility(self, terms):
-        """(N,) lambda_t at the solution (times the pressure factor, if any)."""
-        return terms.total_mobility if self.factor is None else terms.total_mobility * self.factor
-
 
 class WellPressureProblem:
     """The pressure equation with well terms, frozen at a pressure: the interface of
@@ -75,8 +71,7 @@ class WellPressureProblem:
 
     def linear_system(self, unknowns):
         assembled, factor = self.assembled(unknowns)
-        mobility = self.terms.total_mobility if factor is None else \
-            self.terms.total_mobility * factor
+        mobility = self.terms.total_mobility_at(factor)
         well_source, diagonal = well_terms(self.wells, self.controls, mobility, self.bulk_volumes)
         if self.terms.accumulation is not None:
             diagonal = diagonal + self.terms.accumulation
@@ -115,8 +110,7 @@ def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effec
         assembled, factor = problem.assembled(unknowns)
         problem.factor = None
         pressure = terms.system.expand(unknowns)
-        mobility = terms.total_mobility if factor is None else terms.total_mobility * factor
-        rates, bhp = well_rates(wells, controls, pressure, mobility)
+        rates, bhp = well_rates(wells, controls, pressure, terms.total_mobility_at(factor))
         controls, changed = switch_controls(wells, controls, pressure, rates, bhp, shut_now)
         if not changed:
             return WellSolveResult(pressure, assembled, controls, rates, bhp, solves, iterations,

@@ -110,7 +110,7 @@ def _conserve_volume(setup, terms, result, old_pressure, length):
     if setup.fixed_pressure.any():
         return (result.pressure - old_pressure) / length, 0.0
     capacity = setup.bulk_volume * terms.accumulation     # [m^3/(Pa s)]
-    mobility = result.total_mobility(terms)
+    mobility = terms.total_mobility_at(result.factor)
     change = result.pressure - old_pressure
     weight = np.abs(change) + CORRECTION_SPREAD * np.abs(change).max() + 1e-300
     bhp_response = sum(w.index * mobility[w.particle] * weight[w.particle]

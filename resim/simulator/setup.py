@@ -73,8 +73,8 @@ def build_setup(case):
     validated first, so a case edited in Python is checked like a read one."""
     case.validate()
     cloud, rock = case.model.build(case.particles)
-    thickness = rock.thickness if cloud.dimension == 2 else 1.0
-    bulk = cloud.volumes * thickness
+    thickness = rock.thickness
+    bulk = rock.bulk_volumes(cloud)
     mobility = PhaseMobility(case.relperm, case.fluid.water.viscosity, case.fluid.oil.viscosity)
     dirichlet, flux, inflow = face_conditions(case.boundary, cloud, thickness)
     system = PressureSystem(cloud, case.numerics.scheme, dirichlet, flux)
@@ -93,7 +93,7 @@ def build_setup(case):
         if head is not None:
             initial_pressure += head
     method = case.numerics.linear_solver
-    return Setup(case, cloud, rock.permeability, bulk, rock.porosity * bulk, mobility, wells,
+    return Setup(case, cloud, rock.permeability, bulk, rock.pore_volumes(cloud), mobility, wells,
                  system, inflow, float(case.initial.uniform_saturation(case.relperm)), initial,
                  effects, pairs, initial_pressure,
                  ReusedPreconditioner(method, PRESSURE_TOLERANCE),

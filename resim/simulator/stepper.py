@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..effects import StepLimit
 from ..pressure.linear_solvers import LinearSolverError
 from .errors import SimulationError
 from .interval import build_interval, step_limit
@@ -140,8 +141,8 @@ def advance_to(setup, state, interval, target_time, timers):
                     f"t = {state.time:.6g} s; limiting particle {particle} at "
                     f"{setup.cloud.points[particle].tolist()}")
         limited = name if dt >= stable * (1 - 1e-12) else \
-            ("max_step" if dt >= max_step * (1 - 1e-12) else
-             "pressure step" if target_time >= interval.end_time else "report")
+            (StepLimit.MAX_STEP if dt >= max_step * (1 - 1e-12) else
+             StepLimit.PRESSURE_STEP if target_time >= interval.end_time else StepLimit.REPORT)
         state.limit_counts[limited] = state.limit_counts.get(limited, 0) + 1
         _accumulate(setup, state, interval, fraction, dt, saturation)
         state.saturation = saturation

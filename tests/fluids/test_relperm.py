@@ -3,7 +3,7 @@ import pytest
 
 from resim.fluids.mobility import fractional_flow, fractional_flow_derivative, phase_mobilities
 from resim.fluids.phases import OIL, WATER
-from resim.fluids.relperm import CoreyRelPerm, TableRelPerm, relative_permeability
+from resim.fluids.relperm import CoreyRelPerm, TableRelPerm
 
 MU_W, MU_O = 1e-3, 5e-3  # Pa s
 
@@ -24,10 +24,8 @@ def central_difference(function, sw, step=1e-6):
 def test_phase_constants_are_indices():
     assert (int(WATER), int(OIL)) == (0, 1)
     sw = np.array([0.5])
-    assert np.array_equal(relative_permeability(corey(), WATER, sw), corey().water(sw))
     assert np.array_equal(phase_mobilities(corey(), sw, MU_W, MU_O)[OIL], corey().oil(sw) / MU_O)
-    with pytest.raises(ValueError, match="phase must be"):
-        relative_permeability(corey(), 2, sw)
+    assert np.array_equal(phase_mobilities(corey(), sw, MU_W, MU_O)[WATER], corey().water(sw) / MU_W)
 
 
 def test_corey_values_and_end_points():
