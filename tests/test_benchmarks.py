@@ -40,7 +40,8 @@ def test_the_benchmark_runs_on_a_tiny_size(script):
 
 def test_the_peer_scenario_of_the_reference_case_is_plain_json():
     """The open-DARTS worker gets the scenario as JSON; building it broke once unnoticed."""
-    spec = importlib.util.spec_from_file_location("impes_reference", BENCHMARKS / "impes_reference.py")
+    spec = importlib.util.spec_from_file_location("impes_reference",
+                                                  BENCHMARKS / "impes_reference.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     case = resim.load_case(ROOT / "cases" / "quarter_five_spot.toml")

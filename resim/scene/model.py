@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..meshless.generators import DEFAULT_SMOOTHING_RATIO, inclusion_lattice, lattice, perturbed_lattice
+from ..meshless.generators import (DEFAULT_SMOOTHING_RATIO, inclusion_lattice, lattice,
+                                   perturbed_lattice)
 from .property_fields import (PERMEABILITY_TYPES, POROSITY_TYPES, ConstantField, InclusionField,
                               isotropic_tensors, read_field)
 from .toml_values import (check_keys, check_range, read_quantities, read_quantity, read_table,

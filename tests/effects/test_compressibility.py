@@ -23,7 +23,6 @@ from resim.effects import BASE_TERMS
 from resim.scene.model import read_model
 from resim.scene.reader import read_case
 from resim.simulator.setup import build_setup
-from resim.simulator.records import water_balance
 
 DAY = 86400.0
 BAR = 1e5

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from resim import cloud_from_points, distorted_lattice, inclusion_lattice, lattice, perturbed_lattice
+from resim import (cloud_from_points, distorted_lattice, inclusion_lattice, lattice,
+                   perturbed_lattice)
 from resim.meshless.generators import estimated_spacing, shepard_volumes, sphere_points
 
 

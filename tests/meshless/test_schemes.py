@@ -10,7 +10,7 @@ from resim.pressure.boundary import parse_flux_boundary
 from resim.meshless.schemes import scheme_class
 
 import reference
-from manufactured import fitted_rate, on_face
+from manufactured import on_face
 
 PAPER_SCHEMES = ("scalar", "split", "tensor")
 SMOOTHING_RATIOS = (1.2, 1.5, 2.0)

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from resim.pressure.tensor_field import check_isotropic, check_spd, is_pressure_dependent, tensor_field
+from resim.pressure.tensor_field import (check_isotropic, check_spd, is_pressure_dependent,
+                                         tensor_field)
 
 POINTS = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
 

@@ -4,7 +4,8 @@ degenerate neighbourhoods."""
 import numpy as np
 import pytest
 
-from resim import cloud_from_points, distorted_lattice, inclusion_lattice, lattice, perturbed_lattice, solve_pressure
+from resim import (cloud_from_points, distorted_lattice, inclusion_lattice, lattice,
+                   perturbed_lattice, solve_pressure)
 
 from manufactured import fitted_rate, relative_l2_error, rotation
 
