@@ -210,3 +210,128 @@ def consistent_matrix(points, volumes, h, tensor, first_moment=None, interface=N
             target = np.concatenate([h * first_moment[i], [pair[a, b] for a, b in pairs]])
             T[i, j] = w[k] * basis[k] @ np.linalg.solve(Q, target)
     return -difference_matrix(T), T
+
+
+# ---------------------------------------------------------------- the conservative scheme
+
+def voronoi_faces(points, lower, upper):
+    """Voronoi cells of ``points`` (N, d) clipped to the box, each cell the intersection of
+    the half-spaces nearer to its particle than to every other one and of the box sides
+    (scipy.spatial.HalfspaceIntersection, then ConvexHull of its vertices: every hull facet
+    belongs to one bisector or one side). Returns dict left, right (F,), area (F, d) from left
+    to right, centroid (F, d), volumes (N,), boundary (N, d): each cell's outward side area
+    vectors summed."""
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    n, d = points.shape
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    size = float((upper - lower).max())
+    sides = np.vstack([np.hstack([-np.eye(d), lower[:, None]]),
+                       np.hstack([np.eye(d), -upper[:, None]])])      # n.x + c <= 0
+    pieces = {}
+    volumes, boundary = np.zeros(n), np.zeros((n, d))
+    centre_of_box = 0.5 * (lower + upper)
+    for i in range(n):
+        others = np.delete(np.arange(n), i)
+        normals = points[others] - points[i]
+        offsets = -0.5 * (np.sum(points[others] ** 2, axis=1) - np.sum(points[i] ** 2))
+        halfspaces = np.vstack([np.hstack([normals, offsets[:, None]]), sides])
+        inside = points[i] + 1e-7 * (centre_of_box - points[i])
+        vertices = HalfspaceIntersection(halfspaces, inside).intersections
+        hull = ConvexHull(vertices)
+        volumes[i] = hull.volume
+        norms = np.linalg.norm(halfspaces[:, :d], axis=1)
+        unit, shift = halfspaces[:, :d] / norms[:, None], halfspaces[:, d] / norms
+        for simplex, equation in zip(hull.simplices, hull.equations):
+            corners = vertices[simplex]
+            if d == 2:
+                measure = float(np.linalg.norm(corners[1] - corners[0]))
+            else:
+                measure = 0.5 * float(np.linalg.norm(np.cross(corners[1] - corners[0],
+                                                              corners[2] - corners[0])))
+            if measure == 0.0:
+                continue
+            match = np.flatnonzero((unit @ equation[:d] > 1 - 1e-9)
+                                   & (np.abs(shift - equation[d]) < 1e-9 * size))
+            owner = int(match[0])
+            if owner >= n - 1:                        # a box side
+                boundary[i] += measure * equation[:d]
+                continue
+            j = int(others[owner])
+            area, moment = pieces.get((i, j), (0.0, np.zeros(d)))
+            pieces[(i, j)] = (area + measure, moment + measure * corners.mean(axis=0))
+    faces = {"left": [], "right": [], "area": [], "centroid": []}
+    for (i, j), (area, moment) in sorted(pieces.items()):
+        if i > j or area < 1e-10 * size ** (d - 1):
+            continue
+        normal = (points[j] - points[i]) / np.linalg.norm(points[j] - points[i])
+        faces["left"].append(i)
+        faces["right"].append(j)
+        faces["area"].append(area * normal)
+        faces["centroid"].append(moment / area)
+    out = {key: np.array(value) for key, value in faces.items()}
+    out["volumes"], out["boundary"] = volumes, boundary
+    return out
+
+
+def conservative_matrix(points, faces, tensor, interface=None, smooth=2.0, shift_limit=0.5):
+    """Dense S (N, N) of the conservative scheme on ``faces`` (:func:`voronoi_faces`), written
+    from its definition: per face F_ab = tau (p_a - p_b) - t_perp . G, t = M_s A,
+    tau = t.A/(A.r), G the weighted least-squares gradients (weights |A|/|r|) of the sides
+    compatible with M_s, M_s the pair tensor moved to the face centroid with the gradient of
+    M where M is smooth; S_I = (sum of I's outflows) / V_I."""
+    n, d = points.shape
+    interface = np.zeros(n, bool) if interface is None else interface
+    left, right, area, centroid = faces["left"], faces["right"], faces["area"], faces["centroid"]
+    neighbours = [[] for _ in range(n)]
+    for a, b, vector in zip(left, right, area):
+        weight = np.linalg.norm(vector) / np.linalg.norm(points[b] - points[a])
+        neighbours[a].append((b, weight))
+        neighbours[b].append((a, weight))
+
+    def contrast(m_i, m_j):
+        return max(np.trace(np.linalg.solve(m_i, m_j)), np.trace(np.linalg.solve(m_j, m_i))) / d
+
+    def least_squares(i, keep):
+        chosen = [(k, w) for k, w in neighbours[i] if keep(k)]
+        matrix = sum(w * np.outer(points[k] - points[i], points[k] - points[i]) for k, w in chosen)
+        if len(chosen) < d or np.linalg.cond(matrix) > 1e12:
+            return None
+        inverse = np.linalg.inv(matrix)
+        return {k: w * inverse @ (points[k] - points[i]) for k, w in chosen}
+
+    compatible = [least_squares(i, lambda k, i=i: interface[k]
+                                or contrast(tensor[i], tensor[k]) <= smooth) for i in range(n)]
+    full = [least_squares(i, lambda k: True) for i in range(n)]
+    compatible = [c if c is not None else f for c, f in zip(compatible, full)]
+    smooth_at = [not interface[i] and all(not interface[k] and contrast(tensor[i], tensor[k]) <= smooth
+                                          for k, _ in neighbours[i]) for i in range(n)]
+    tensor_gradient = [sum(np.einsum("c,ab->cab", c, tensor[k] - tensor[i]) for k, c in full[i].items())
+                       for i in range(n)]
+    S = np.zeros((n, n))
+    for a, b, vector, centre in zip(left, right, area, centroid):
+        pair = pair_tensor(tensor[a], tensor[b], interface[a], interface[b])
+        sides = []
+        for i in (a, b):
+            sides.append(contrast(tensor[i], pair) <= smooth)
+        if smooth_at[a] and smooth_at[b]:
+            offset = centre - 0.5 * (points[a] + points[b])
+            shift = np.einsum("cab,c->ab", 0.5 * (tensor_gradient[a] + tensor_gradient[b]), offset)
+            ratio = np.linalg.norm(shift) / np.linalg.norm(pair)
+            pair = pair + shift * min(1.0, shift_limit / ratio if ratio > 0 else 1.0)
+        t = pair @ vector
+        r = points[b] - points[a]
+        tau = t @ vector / (vector @ r)
+        perp = t - tau * r
+        row = np.zeros(n)
+        row[a] += tau
+        row[b] -= tau
+        weights = (1.0, 0.0) if sides == [True, False] else (0.0, 1.0) if sides == [False, True] \
+            else (0.5, 0.5)
+        for owner, weight in zip((a, b), weights):
+            for k, c in compatible[owner].items():
+                row[k] -= weight * perp @ c
+                row[owner] += weight * perp @ c
+        S[a] += row / faces["volumes"][a]
+        S[b] -= row / faces["volumes"][b]
+    return S

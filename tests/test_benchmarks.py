@@ -21,6 +21,8 @@ SMOKE = {
                             "--report-every-pvi", "0.1"], "Quarter five-spot to 1 PVI"),
     "effects_cost.py": (["--smoke"], "| pressure-dependence | with (newton) |"),
     "nonlinear_methods.py": (["--spacing", "60", "--end-pvi", "0.05"], "Newton / Picard"),
+    "heterogeneous_peer.py": (["--smoke"], "## Producers (one row per resolution, producer and "
+                                           "simulator)"),
 }
 
 

@@ -144,12 +144,12 @@ class Effect:
 
 
 def check_phase_form_numerics(name, numerics, mode, where):
-    """The phase form needs a scheme in transmissibility form and, in a two-phase run, the
-    explicit transport (phase-potential upwinding has no local implicit step)."""
-    if numerics.scheme not in ("default", "consistent"):
-        raise ValueError(f"{where}.scheme: {name} needs a scheme in transmissibility form for "
-                         f"its phase operators; {numerics.scheme!r} has gradient boundary rows. "
-                         "Use 'consistent' (the default)")
+    """The phase form needs a flux form (its phase operators upwind every face's flux) and, in
+    a two-phase run, the explicit transport (phase-potential upwinding has no local implicit
+    step)."""
+    if numerics.scheme not in ("default", "conservative"):
+        raise ValueError(f"{where}.scheme: {name} needs a flux form for its phase operators; "
+                         f"{numerics.scheme!r} is not one. Use 'conservative' (the default)")
     if mode == "two-phase" and numerics.transport != "explicit":
         raise ValueError(f"{where}.transport: 'local-implicit' is not available with {name} "
                          "(its phase-potential upwind transport is explicit); use 'explicit' or "

@@ -90,6 +90,9 @@ RECORD_VARIABLES = {
     "recovery_factor": _scalar("1", "cumulative oil produced / initial oil in place"),
     "cumulative_water_injected": _scalar("m3", "field cumulative surface water injected"),
     "pressure_solves": _scalar("1", "pressure solves since the start", "i8"),
+    "conservation_error": _scalar("1", "largest global imbalance of a pressure update since the "
+                                       "start, over the throughput (see the global attribute "
+                                       "conservation)"),
     "time_steps": _scalar("1", "time steps since the start", "i8"),
     "nonlinear_iterations": _scalar("1", "nonlinear iterations since the start", "i8"),
     "step_nonlinear_iterations": _scalar(

@@ -17,9 +17,22 @@ field                     shape      meaning
 ``region``                (N,)       integer material label (0 = background)
 ``interface``             (N,)       True for particles on a material interface
 ``neighbour_offsets``     (N + 1,)   CSR offsets into ``neighbour_indices``
-``neighbour_indices``     (P,)       neighbours J != I with |r_J - r_I| < 2h,
+``neighbour_indices``     (P,)       neighbours J != I within the support (below),
                                      ascending within each particle
+``lower``, ``upper``      (d,)       the box of the cloud's domain [m]
+``axis_scale``            (d,)       the metric's scale per axis (1 for isotropic
+                                     clouds): distances are measured in the
+                                     scaled coordinates x_a / axis_scale_a
+``local_spacing``         (N,)       each particle's spacing in the scaled
+                                     coordinates [m] (``spacing`` everywhere for
+                                     a uniform cloud)
 ========================  =========  ==========================================
+
+The support of a pair is ``2 c max(local_spacing_I, local_spacing_J)`` in the scaled
+coordinates (c = h / spacing): a per-particle metric with a symmetric pair value, which
+serves graded clouds (spacing varying across the model) and layered ones (an axis scale of
+e.g. 1 m / 50 m for 50 m x 50 m x 1 m cells). A cloud with one spacing on every axis is
+*uniform*; the kernel schemes of the paper and ``consistent`` need one.
 """
 
 from dataclasses import dataclass, field, replace
@@ -48,6 +61,10 @@ class Cloud:
     interface: np.ndarray
     neighbour_offsets: np.ndarray = field(repr=False)
     neighbour_indices: np.ndarray = field(repr=False)
+    lower: np.ndarray = field(default=None, repr=False)
+    upper: np.ndarray = field(default=None, repr=False)
+    axis_scale: np.ndarray = field(default=None, repr=False)
+    local_spacing: np.ndarray = field(default=None, repr=False)
 
     @property
     def n_particles(self):
@@ -68,6 +85,11 @@ class Cloud:
         return self.smoothing / self.spacing
 
     @property
+    def is_uniform(self):
+        """True for one spacing on every axis (isotropic metric, equal local spacings)."""
+        return bool(np.all(self.axis_scale == 1.0) and np.all(self.local_spacing == self.spacing))
+
+    @property
     def n_pairs(self):
         """Number of directed neighbour pairs (I, J), J != I."""
         return self.neighbour_indices.shape[0]
@@ -81,7 +103,8 @@ class Cloud:
         return build_cloud(
             self.points, self.volumes, self.spacing, smoothing_ratio,
             boundary_normals=self.boundary_normals, boundary_areas=self.boundary_areas,
-            region=self.region, interface=self.interface,
+            region=self.region, interface=self.interface, lower=self.lower, upper=self.upper,
+            axis_scale=self.axis_scale, local_spacing=self.local_spacing,
         )
 
     def with_volumes(self, volumes):
@@ -91,12 +114,15 @@ class Cloud:
 
 
 def build_cloud(points, volumes, spacing, smoothing_ratio, *, boundary_normals=None,
-                boundary_areas=None, region=None, interface=None):
+                boundary_areas=None, region=None, interface=None, lower=None, upper=None,
+                axis_scale=None, local_spacing=None):
     """Validate the arrays of a cloud and find its neighbours.
 
     points (N, d) [m]; volumes (N,) [m**d]; spacing [m]; smoothing_ratio c = h/dx;
     boundary_normals (N, d), boundary_areas (N,), region (N,), interface (N,)
-    default to an all-interior cloud of one material.
+    default to an all-interior cloud of one material; lower, upper (d,) the box (default the
+    points' bounding box); axis_scale (d,) (default ones) and local_spacing (N,) (default
+    ``spacing``): the metric of the module docstring.
     """
     points = np.ascontiguousarray(points, dtype=float)
     if points.ndim != 2 or points.shape[1] not in (1, 2, 3) or points.shape[0] < 2:
@@ -115,17 +141,52 @@ def build_cloud(points, volumes, spacing, smoothing_ratio, *, boundary_normals=N
     region = _optional(region, (n_particles,), 0, "region", np.int64)
     interface = _optional(interface, (n_particles,), False, "interface", bool)
     smoothing = float(smoothing_ratio) * float(spacing)
-    tree = cKDTree(points)
+    lower, upper = _box(points, lower, upper)
+    axis_scale = _optional(axis_scale, (dimension,), 1.0, "axis_scale", float)
+    local_spacing = _optional(local_spacing, (n_particles,), float(spacing), "local_spacing",
+                              float)
+    if not (np.all(axis_scale > 0) and np.all(np.isfinite(axis_scale))):
+        raise ValueError(f"axis_scale must be positive and finite, got {axis_scale.tolist()}")
+    if not (np.all(local_spacing > 0) and np.all(np.isfinite(local_spacing))):
+        raise ValueError("local_spacing must be positive and finite")
+    tree = cKDTree(points / axis_scale)
     _reject_duplicates(tree, spacing)
-    offsets, indices = neighbour_lists(tree, n_particles, SUPPORT_RATIO * smoothing)
+    offsets, indices = neighbour_lists(tree, n_particles,
+                                       SUPPORT_RATIO * float(smoothing_ratio) * local_spacing)
     return Cloud(points, volumes, float(spacing), smoothing, normals, areas, region,
-                 interface, offsets, indices)
+                 interface, offsets, indices, lower, upper, axis_scale, local_spacing)
 
 
 def neighbour_lists(tree, n_particles, radius):
-    """CSR neighbour lists (offsets (N+1,), indices (P,)) of all pairs closer than radius."""
-    pairs = tree.query_pairs(radius * (1.0 - 1e-12), output_type="ndarray")
-    return _pairs_to_csr(pairs.astype(np.int64), n_particles)
+    """CSR neighbour lists (offsets (N+1,), indices (P,)) of the pairs closer than the larger
+    of their two radii (N,) in the tree's coordinates (one radius: one k-d tree pass)."""
+    if np.all(radius == radius[0]):
+        pairs = tree.query_pairs(radius[0] * (1.0 - 1e-12), output_type="ndarray")
+        return _pairs_to_csr(pairs.astype(np.int64), n_particles)
+    lists = tree.query_ball_point(tree.data, radius * (1.0 - 1e-12))
+    counts = np.array([len(found) for found in lists], dtype=np.int64)
+    rows = np.repeat(np.arange(n_particles, dtype=np.int64), counts)
+    columns = np.concatenate([np.asarray(found, dtype=np.int64) for found in lists])
+    keep = rows != columns
+    pairs = np.unique(np.sort(np.column_stack([rows[keep], columns[keep]]), axis=1), axis=0)
+    return _pairs_to_csr(pairs, n_particles)
+
+
+def _box(points, lower, upper):
+    """The domain box (lower, upper) (d,): given, or the points' bounding box; it must hold
+    every point."""
+    low = points.min(axis=0) if lower is None else np.asarray(lower, dtype=float)
+    high = points.max(axis=0) if upper is None else np.asarray(upper, dtype=float)
+    if low.shape != (points.shape[1],) or high.shape != low.shape:
+        raise ValueError(f"the box corners must have {points.shape[1]} coordinates each, got "
+                         f"{np.shape(lower)} and {np.shape(upper)}")
+    slack = 1e-9 * np.maximum(high - low, 1e-300)
+    outside = np.any((points < low - slack) | (points > high + slack), axis=1)
+    if outside.any():
+        i = int(np.flatnonzero(outside)[0])
+        raise ValueError(f"point {i} at {points[i].tolist()} lies outside the box "
+                         f"{low.tolist()} - {high.tolist()}")
+    return low, high
 
 
 @numba.njit(cache=True)

@@ -42,7 +42,80 @@ def lattice(lower, upper, spacing, *, smoothing_ratio=DEFAULT_SMOOTHING_RATIO, l
     points, index = _grid(lower, spacing, counts, layout)
     volumes, normals, areas = _lattice_measures(index, counts, spacing, layout)
     return build_cloud(points, volumes, spacing, smoothing_ratio,
-                       boundary_normals=normals, boundary_areas=areas)
+                       boundary_normals=normals, boundary_areas=areas, lower=lower, upper=upper)
+
+
+def tensor_lattice(edges, *, layout="cell", jitter=0.0, seed=0,
+                   smoothing_ratio=DEFAULT_SMOOTHING_RATIO):
+    """Rectilinear lattice from the cell edges of every axis: graded and layered clouds.
+
+    edges: d increasing sequences of coordinates [m], the first and last of each the box.
+    layout "cell": particles at the cell centres, volumes the cells; "vertex": particles at
+    the edges themselves, volumes their dual cells. ``jitter`` moves interior particles by
+    up to that fraction of their local widths per axis. The metric: ``axis_scale`` is the
+    median width per axis over that of the first axis (1 m / 50 m for 50 m x 50 m x 1 m
+    layers), ``local_spacing`` the largest width around each particle in the scaled
+    coordinates, ``spacing`` the smallest of those.
+    """
+    axes = [np.asarray(e, dtype=float) for e in edges]
+    if not 1 <= len(axes) <= 3 or any(a.ndim != 1 or a.size < 3 for a in axes):
+        raise ValueError("edges must be 1 to 3 sequences of at least 3 coordinates each")
+    if any(np.any(np.diff(a) <= 0) or not np.all(np.isfinite(a)) for a in axes):
+        raise ValueError("every axis' edges must be finite and strictly increasing")
+    if layout not in ("cell", "vertex"):
+        raise ValueError(f"lattice layout must be 'vertex' or 'cell', got {layout!r}")
+    if not 0.0 <= jitter < 0.5:
+        raise ValueError(f"jitter must lie in [0, 0.5) (fraction of the widths), got {jitter}")
+    coordinates, widths = zip(*(_axis_points(a, layout) for a in axes))
+    mesh = np.meshgrid(*coordinates, indexing="ij")
+    width = np.meshgrid(*widths, indexing="ij")
+    index = np.meshgrid(*[np.arange(c.size) for c in coordinates], indexing="ij")
+    points = np.column_stack([m.ravel() for m in mesh])
+    widths = np.column_stack([w.ravel() for w in width])
+    index = np.column_stack([i.ravel() for i in index])
+    last = np.array([c.size - 1 for c in coordinates])
+    volumes, normals, areas = _measures(index, last, widths)
+    if jitter:
+        interior = areas == 0
+        offsets = np.random.default_rng(seed).uniform(-jitter, jitter, points.shape) * widths
+        points[interior] += offsets[interior]
+    scale = np.array([np.median(np.diff(a)) for a in axes])
+    scale = scale / scale[0]
+    gaps = np.meshgrid(*[_largest_gap(c) for c in coordinates], indexing="ij")
+    local = (np.column_stack([g.ravel() for g in gaps]) / scale).max(axis=1)
+    return build_cloud(points, volumes, float(local.min()), smoothing_ratio,
+                       boundary_normals=normals, boundary_areas=areas,
+                       lower=[a[0] for a in axes], upper=[a[-1] for a in axes],
+                       axis_scale=scale, local_spacing=local)
+
+
+def _axis_points(edges, layout):
+    """(coordinates, widths) of the particles along one axis from its cell edges."""
+    if layout == "cell":
+        return 0.5 * (edges[1:] + edges[:-1]), np.diff(edges)
+    gaps = np.diff(edges)
+    return edges.copy(), 0.5 * (np.append(gaps, 0.0) + np.insert(gaps, 0, 0.0))
+
+
+def _largest_gap(coordinates):
+    """(n,) the larger distance from each coordinate to its two neighbours on the axis."""
+    gaps = np.diff(coordinates)
+    return np.maximum(np.append(gaps, gaps[-1]), np.insert(gaps, 0, gaps[0]))
+
+
+def _measures(index, last, widths):
+    """Volumes (N,), outward normals (N, d) and boundary areas (N,) of lattice particles with
+    their widths (N, d); ``last`` (d,) is the last index per axis."""
+    at_low, at_high = index == 0, index == last
+    volumes = np.prod(widths, axis=1)
+    area_vector = np.zeros(index.shape)
+    for axis in range(index.shape[1]):
+        face = np.prod(np.delete(widths, axis, axis=1), axis=1) if index.shape[1] > 1 else 1.0
+        area_vector[:, axis] = face * (at_high[:, axis].astype(float) - at_low[:, axis])
+    areas = np.linalg.norm(area_vector, axis=1)
+    normals = np.divide(area_vector, areas[:, None], out=np.zeros_like(area_vector),
+                        where=areas[:, None] > 0)
+    return volumes, normals, areas
 
 
 def perturbed_lattice(lower, upper, spacing, jitter, *, seed=0,
@@ -110,7 +183,8 @@ def inclusion_lattice(lower, upper, spacing, centre, radius, *, jitter=0.0, seed
     region = np.concatenate([(distance[keep] <= radius).astype(np.int64), np.ones(n_circle, np.int64)])
     interface = np.concatenate([np.zeros(keep.sum(), bool), np.ones(n_circle, bool)])
     return build_cloud(points, volumes, spacing, smoothing_ratio, boundary_normals=normals,
-                       boundary_areas=areas, region=region, interface=interface)
+                       boundary_areas=areas, region=region, interface=interface,
+                       lower=base.lower, upper=base.upper)
 
 
 def cloud_from_points(points, boundary_mask=None, *, spacing=None, volumes=None,
@@ -251,8 +325,10 @@ def _lattice_measures(index, counts, spacing, layout):
 def _rebuilt(base, points, smoothing_ratio):
     return build_cloud(points, base.volumes, base.spacing, smoothing_ratio,
                        boundary_normals=base.boundary_normals, boundary_areas=base.boundary_areas,
-                       region=base.region, interface=base.interface)
+                       region=base.region, interface=base.interface, lower=base.lower,
+                       upper=base.upper)
 
 
-__all__ = ["lattice", "perturbed_lattice", "distorted_lattice", "inclusion_lattice",
-           "cloud_from_points", "shepard_volumes", "DEFAULT_SMOOTHING_RATIO", "SUPPORT_RATIO"]
+__all__ = ["lattice", "tensor_lattice", "perturbed_lattice", "distorted_lattice",
+           "inclusion_lattice", "cloud_from_points", "shepard_volumes", "DEFAULT_SMOOTHING_RATIO",
+           "SUPPORT_RATIO"]

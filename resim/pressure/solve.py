@@ -29,6 +29,16 @@ class PressureSolveInfo:
     nonlinear: object = None
     fallback_particles: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     datum_multiplier: float = 0.0
+    fluxes: object = None
+    """(N, N) CSR of a conservative scheme: F[I, J] the outflow from I to J = -F[J, I]
+    [m^d/s: m^2/s per unit thickness in 2D, m^3/s in 3D]; None for the other schemes."""
+    dirichlet_rates: np.ndarray | None = None
+    """(k,) of a conservative scheme, in the order of the Dirichlet mask: the rate leaving the
+    domain at each prescribed-pressure particle, V g - sum_J F_IJ [m^d/s], so that
+    sum V g = (outflow through prescribed-flux boundaries) + sum dirichlet_rates."""
+    balance_error: float = 0.0
+    """Largest |sum_J F_IJ + boundary outflow - V g| over the free particles, over the largest
+    |V g| or flux: the operator's conservation error at the solution (conservative schemes)."""
 
 
 class FrozenMobilityProblem:
@@ -80,9 +90,25 @@ def _solve(points, mobility, dirichlet, neumann, source, scheme, smoothing, volu
     if is_pressure_dependent(mobility):
         pressure = _solve_nonlinear(system, mobility, source, nonlinear, solver, rtol, initial, info)
     else:
-        pressure = _solve_linear(system, tensor_field(mobility, cloud.points), source, solver,
-                                 rtol, info)
+        tensor = tensor_field(mobility, cloud.points)
+        pressure = _solve_linear(system, tensor, source, solver, rtol, info)
+    if system.conservative:
+        _balances(system, tensor_field(mobility, cloud.points, pressure), source, pressure, info)
     return pressure, info
+
+
+def _balances(system, tensor, source, pressure, info):
+    """The pair fluxes, the Dirichlet particles' rates and the conservation error of info."""
+    info.fluxes = system.pair_fluxes(tensor, pressure)
+    volumes = system.volumes
+    outflow = np.asarray(info.fluxes.sum(axis=1)).ravel()
+    boundary = system.flux.area_per_volume * volumes * system.flux.flux
+    produced = volumes * source
+    mask = system.dirichlet.mask
+    info.dirichlet_rates = (produced - outflow - boundary)[mask]
+    scale = max(np.abs(produced).max(), np.abs(info.fluxes.data).max(initial=0.0), 1e-300)
+    imbalance = (outflow + boundary - produced)[~mask]
+    info.balance_error = float(np.abs(imbalance).max(initial=0.0) / scale)
 
 
 def _solve_linear(system, tensor, source, solver, rtol, info):

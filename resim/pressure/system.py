@@ -12,6 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..meshless.schemes import scheme_class
+from ..meshless.schemes.base import Scheme
 from .boundary import Dirichlet, FluxBoundary
 from .tensor_field import check_isotropic
 
@@ -23,7 +24,8 @@ BALANCE_TOLERANCE = 1e-2
 
 
 class PressureSystem:
-    """Pressure equation on ``cloud`` with ``scheme``, Dirichlet set and flux boundary."""
+    """Pressure equation on ``cloud`` with ``scheme`` (a name or a built scheme), Dirichlet
+    set and flux boundary."""
 
     def __init__(self, cloud, scheme="default", dirichlet=None, flux=None):
         n, d = cloud.n_particles, cloud.dimension
@@ -34,7 +36,8 @@ class PressureSystem:
         if overlap.any():
             raise ValueError(f"particle {int(np.flatnonzero(overlap)[0])} has both a prescribed "
                              "pressure and a prescribed flux; give it one condition")
-        self.scheme = _build_scheme(scheme_class(scheme), cloud)
+        self.scheme = scheme if isinstance(scheme, Scheme) else build_scheme(scheme, cloud)
+        self.flux = _on_scheme_geometry(self.flux, self.scheme)
         self.free = np.flatnonzero(~self.dirichlet.mask)
         self.has_datum = bool(self.dirichlet.mask.any())
         self._selection = _free_selection(self.scheme, self.dirichlet.mask)
@@ -42,6 +45,16 @@ class PressureSystem:
     @property
     def n_particles(self):
         return self.cloud.n_particles
+
+    @property
+    def volumes(self):
+        """(N,) the volumes the balances are taken over [m^d] (the scheme's cells)."""
+        return self.scheme.volumes
+
+    @property
+    def conservative(self):
+        """True when the scheme is a flux form (one flux per pair, F_IJ = -F_JI)."""
+        return self.scheme.conservative
 
     def full_matrix(self, tensor, diagonal=None):
         """S (N, N): the scheme's system matrix for the mobility tensor (N, d, d).
@@ -65,6 +78,20 @@ class PressureSystem:
             data = data.copy()
             data[self.scheme.diagonal_position] += diagonal
         return self.scheme.matrix(data)
+
+    def pair_fluxes(self, tensor, pressure):
+        """Fluxes (N, N) CSR of a conservative scheme at a pressure (N,) [Pa] for the tensor
+        (N, d, d): F[I, J] = the outflow from I to J through their face = -F[J, I] [m^d/s];
+        None for a scheme that is not a flux form."""
+        if not self.conservative:
+            return None
+        scheme = self.scheme
+        faces = scheme.faces
+        outflow = scheme.flux_matrix(scheme.flux_data(tensor)) @ pressure
+        n = self.n_particles
+        rows = np.concatenate([faces.left, faces.right])
+        columns = np.concatenate([faces.right, faces.left])
+        return sp.csr_matrix((np.concatenate([outflow, -outflow]), (rows, columns)), shape=(n, n))
 
     def _check_rows(self, data):
         """Raise ValueError where a free particle's row vanished (degenerate stencil)."""
@@ -129,7 +156,7 @@ class PressureSystem:
         """Without a datum, raise ValueError unless sources and boundary fluxes balance."""
         if self.has_datum:
             return
-        volumes, areas = self.cloud.volumes, self.flux.area_per_volume * self.cloud.volumes
+        volumes, areas = self.volumes, self.flux.area_per_volume * self.volumes
         injected = volumes @ source
         outflow = areas @ self.flux.flux
         scale = max(volumes @ np.abs(source), areas @ np.abs(self.flux.flux), 1e-300)
@@ -142,12 +169,25 @@ class PressureSystem:
 
     def _bordered(self, matrix, rhs):
         """[[S, c], [r^T, 0]]: zero volume-weighted mean pressure; c absorbs the discrete imbalance."""
-        volumes = self.cloud.volumes
+        volumes = self.volumes
         scale = float(np.abs(matrix.diagonal()).mean())
         column = sp.csr_matrix(scale * volumes[:, None] / volumes.mean())
         row = sp.csr_matrix(scale * volumes[None, :] / volumes.mean())
         bordered = sp.bmat([[matrix, column], [row, None]], format="csr")
         return bordered, np.append(rhs, 0.0)
+
+
+def _on_scheme_geometry(flux, scheme):
+    """The flux boundary with the boundary area per volume of the scheme's own cells."""
+    if scheme.volumes is scheme.cloud.volumes and scheme.boundary_areas is scheme.cloud.boundary_areas:
+        return flux
+    area_per_volume = np.where(flux.mask, scheme.boundary_areas / scheme.volumes, 0.0)
+    return FluxBoundary(flux.mask, flux.normals, flux.flux, area_per_volume)
+
+
+def build_scheme(name, cloud):
+    """The scheme ``name`` ("default" allowed) built on a cloud, its neighbour count checked."""
+    return _build_scheme(scheme_class(name), cloud)
 
 
 def _build_scheme(cls, cloud):

@@ -49,13 +49,13 @@ class Rock:
     permeability: np.ndarray
     thickness: float
 
-    def bulk_volumes(self, cloud):
-        """(N,) bulk volume V_I * thickness of each particle [m**3] (thickness 1 in 3D)."""
-        return cloud.volumes * self.thickness
+    def bulk_volumes(self, volumes):
+        """(N,) bulk volumes [m**3] of particle volumes (N,) [m**d]: times the thickness in 2D."""
+        return volumes * self.thickness
 
-    def pore_volumes(self, cloud):
-        """(N,) pore volume porosity * bulk volume of each particle [m**3]."""
-        return self.porosity * self.bulk_volumes(cloud)
+    def pore_volumes(self, volumes):
+        """(N,) pore volumes porosity * bulk volume [m**3] of particle volumes (N,) [m**d]."""
+        return self.porosity * self.bulk_volumes(volumes)
 
 
 @dataclass

@@ -24,6 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..pressure.linear_solvers import solve_linear
+from .pressure_equation import face_outflows
 
 RECOVERY_TOLERANCE = 1e-9
 """Relative tolerance of the correction solve; the spanning-tree routing then makes the
@@ -78,6 +79,24 @@ def recover_phase_fluxes(pieces, pressure, bulk_volumes, net_outflow, fixed_mask
     flux.eliminate_zeros()
     return PairFluxes(flux, float(np.abs(correction.data).max(initial=0.0)),
                       float(np.abs(initial.data).max(initial=0.0)))
+
+
+def operator_fluxes(setup, assembled, pressure, net_outflow):
+    """:class:`PairFluxes` of a flux form: the operator's own face outflows (times the model
+    thickness) [m^3/s], with what the iterative solve left over routed along a spanning tree
+    so that every particle balances ``net_outflow`` (N,) [m^3/s] to round-off. No recovery
+    solve: ``correction_norm`` is the largest routed flux, the solve's conservation error."""
+    system = setup.system
+    faces = system.scheme.faces
+    outflow = face_outflows(system, assembled, pressure) * setup.thickness
+    n = system.n_particles
+    rows = np.concatenate([faces.left, faces.right])
+    columns = np.concatenate([faces.right, faces.left])
+    flux = sp.csr_matrix((np.concatenate([outflow, -outflow]), (rows, columns)), shape=(n, n))
+    graph = sp.csr_matrix((np.ones(rows.size), (rows, columns)), shape=(n, n))
+    routed = _route_remainder(flux, net_outflow, setup.fixed_pressure, graph)
+    correction = float(np.abs((routed - flux).data).max(initial=0.0))
+    return PairFluxes(routed, correction, float(np.abs(outflow).max(initial=0.0)))
 
 
 def _route_remainder(flux, net_outflow, fixed_mask, graph):

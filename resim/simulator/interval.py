@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..effects import ADVECTION
-from .fluxes import recover_phase_fluxes
+from .fluxes import operator_fluxes, recover_phase_fluxes
 from .transport import build_transport
 from .wells import external_terms
 
@@ -26,7 +26,7 @@ class Interval:
     injection_rate: float        # total water entering from outside [m^3/s]
     start_saturation: np.ndarray
     start_time: float
-    balance_correction: float    # relative rate imbalance absorbed by the BHP wells
+    balance_correction: float    # relative global imbalance the BHP wells took
     stable_step: float = np.inf
     limiting_particle: int = 0
     limiting_effect: str = ADVECTION
@@ -55,8 +55,12 @@ def build_interval(setup, state, update):
         water_expansion, total_expansion = setup.effects.expansion(setup.pore_volume,
                                                                    state.saturation, pressure_rate)
         net_outflow = net_outflow - total_expansion
-    fluxes = recover_phase_fluxes(result.assembled.pieces, result.pressure, setup.bulk_volume,
-                                  net_outflow, setup.fixed_pressure, setup.recovery_solver)
+    if setup.system.conservative:
+        fluxes = operator_fluxes(setup, result.assembled, result.pressure, net_outflow)
+    else:
+        fluxes = recover_phase_fluxes(result.assembled.pieces, result.pressure,
+                                      setup.bulk_volume, net_outflow, setup.fixed_pressure,
+                                      setup.recovery_solver)
     external = _outlet_terms(setup, fluxes, water_source, total_source, leaving)
     transport = build_transport(setup, fluxes.flux, external, water_expansion, result.pressure,
                                 result.factor, state.saturation)

@@ -8,9 +8,9 @@ flux is the sum of the phase fluxes, so the equation is::
 
     [S_w + S_o] p = q + S_w shift_w + S_o shift_o,
 
-S_a the operator S(K) of the permeability with every pair transmissibility times the
-phase mobility of the pair's upwind particle (phase-potential upwinding, directions
-from the previous pressure; the diagonal keeps the rows summing to zero). Upwinding,
+S_a the divergence of the face fluxes of the permeability operator, every face's flux
+times the phase mobility of its upwind particle (phase-potential upwinding, directions
+from the previous pressure). Upwinding,
 not a mean, is what lets a sharp water front pass (a harmonic mean of 0 and lambda
 would block it) and keeps a phase immobile where it is at residual saturation. Every
 phase operator annihilates constants, so a state at rest (each mobile phase at
@@ -18,7 +18,7 @@ constant potential: a hydrostatic column, a segregated column, capillary-gravity
 equilibrium) solves it to round-off. A pair through which neither phase can flow (the
 interface of a fully segregated column) keeps :data:`PAIR_FLOOR` of its mean
 mobility, so the pressure stays determined. The phase form needs a scheme in
-transmissibility form (``consistent``). Compressibility adds ``phi c_t / dt`` to the
+flux form (the ``conservative`` scheme). Compressibility adds ``phi c_t / dt`` to the
 diagonal and ``phi c_t / dt p_n`` to the source; pressure dependence multiplies
 every mobility by ``factor(p)`` (the effects' ``mobility_factor``).
 Sources are per unit bulk volume [1/s], S in [1/(Pa s)].
@@ -30,17 +30,20 @@ import numba
 import numpy as np
 
 PAIR_FLOOR = 1e-15
-"""Fraction of the mean phase mobility a pair keeps when its upwind particle has none."""
+"""Fraction of the mean phase mobility a face keeps when its upwind particle has none."""
 
 
 @dataclass(frozen=True, eq=False)
 class AssembledPressure:
-    """S (N, N) without wells and accumulation, its extra source (N,) [1/s], and the
-    pieces [(S_a (N, N), shift_a (N,) or None)] whose potentials p - shift_a give the fluxes."""
+    """S (N, N) without wells and accumulation, its extra source (N,) [1/s], and the pieces
+    whose potentials p - shift_a give the fluxes: [(S_a (N, N), shift_a (N,) or None)];
+    with a flux form also ``face_pieces`` [(flux data (nnz_F,), face weights (F,) or None,
+    shift_a or None)]: the face outflows sum_a w_a (flux matrix)(p - shift_a)."""
 
     matrix: object
     source: np.ndarray
     pieces: list
+    face_pieces: list | None = None
 
 
 class PressureTerms:
@@ -49,9 +52,9 @@ class PressureTerms:
     system: the :class:`resim.pressure.system.PressureSystem`; permeability (N, d, d) [m^2];
     effects: the run's :class:`resim.effects.ActiveEffects`; saturation, lam_w, lam_o: (N,)
     [-], [1/(Pa s)]; old_pressure (N,) [Pa] and dt [s]: the backward-Euler step of a
-    time-dependent run (None otherwise); previous_pressure
-    (N,) [Pa]: the last solution, whose phase potentials choose the upwind particles of
-    the phase form (None: the hydrostatic reference below).
+    time-dependent run (None otherwise); previous_pressure (N,) [Pa]: the last solution,
+    whose phase potentials choose the upwind particles of the phase form (None: the
+    hydrostatic reference below).
 
     ``reference`` (N,) [Pa] or None: a pressure close to the solution that the linear
     solve starts from (it solves for p - reference): the mobility-weighted hydrostatic
@@ -72,8 +75,8 @@ class PressureTerms:
             self.shifts = [np.broadcast_to(np.asarray(s, dtype=float), (n,)) for s in shifts]
             hydrostatic = (lam_w * self.shifts[0] + lam_o * self.shifts[1]) / self.total_mobility
             directions = hydrostatic if previous_pressure is None else previous_pressure
-            self.pair_mobilities = [
-                upwind_pair_mobilities(self.system.scheme, directions - shift, mobility)
+            self.face_mobilities = [
+                upwind_face_mobilities(system.scheme.faces, directions - shift, mobility)
                 for shift, mobility in zip(self.shifts, self.mobilities)]
         else:
             self.mobilities, self.shifts = [self.total_mobility], [None]
@@ -92,9 +95,9 @@ class PressureTerms:
 
     def same_upwinding(self, pressure):
         """True if the pressure (N,) [Pa] picks the upwind particles this operator used."""
-        return all(np.array_equal(pair, upwind_pair_mobilities(self.system.scheme,
-                                                               pressure - shift, mobility))
-                   for pair, shift, mobility in zip(self.pair_mobilities, self.shifts,
+        faces = self.system.scheme.faces
+        return all(np.array_equal(used, upwind_face_mobilities(faces, pressure - shift, mobility))
+                   for used, shift, mobility in zip(self.face_mobilities, self.shifts,
                                                     self.mobilities))
 
     @classmethod
@@ -111,24 +114,36 @@ class PressureTerms:
 
     def assemble(self, factor=None):
         """:class:`AssembledPressure` at the mobility factor (N,) (None: 1)."""
+        if self.system.conservative:
+            return self._assemble_faces(factor)
+        data = self.system.fill_data(self.permeability * self._scaled(self.total_mobility, factor))
+        matrix = self.system.matrix_from(data)
+        return AssembledPressure(matrix, self.accumulation_source.copy(), [(matrix, None)])
+
+    def _assemble_faces(self, factor):
+        """The flux form: one face-flux operator, its divergence per phase (or total)."""
+        scheme = self.system.scheme
         if self.phase_form:
             permeability = self.permeability if factor is None else \
                 self.permeability * factor[:, None, None]
-            base = self.system.fill_data(permeability)
-            datas = [scaled_pairs(self.system.scheme, base, pair) for pair in self.pair_mobilities]
+            flux = scheme.flux_data(permeability, material=self.permeability)
+            face_pieces = [(flux, weights, shift)
+                           for weights, shift in zip(self.face_mobilities, self.shifts)]
         else:
-            datas = [self.system.fill_data(self.permeability * self._scaled(mobility, factor))
-                     for mobility in self.mobilities]
+            flux = scheme.flux_data(self.permeability * self._scaled(self.total_mobility, factor),
+                                    material=self.permeability)
+            face_pieces = [(flux, None, None)]
+        datas = [scheme.divergence(data, weights) for data, weights, _ in face_pieces]
         total = datas[0] if len(datas) == 1 else sum(datas)
         matrix = self.system.matrix_from(total)
         source = self.accumulation_source.copy()
         pieces = []
-        for data, shift in zip(datas, self.shifts):
-            piece = matrix if len(datas) == 1 else self.system.scheme.matrix(data)
+        for data, (_, _, shift) in zip(datas, face_pieces):
+            piece = matrix if len(datas) == 1 else scheme.matrix(data)
             if shift is not None:
                 source += piece @ shift
             pieces.append((piece, shift))
-        return AssembledPressure(matrix, source, pieces)
+        return AssembledPressure(matrix, source, pieces, face_pieces)
 
     @staticmethod
     def _scaled(mobility, factor):
@@ -136,49 +151,36 @@ class PressureTerms:
         return scaled[:, None, None]
 
 
-def upwind_pair_mobilities(scheme, potential, mobility):
-    """(nnz,) mobility [1/(Pa s)] of every off-diagonal slot I -> J of the scheme's pattern:
-    that of the particle with the higher potential (N,) [Pa], plus PAIR_FLOOR times the
-    pair mean; equal potentials take the mean."""
-    out = np.zeros(scheme.nnz)
-    _upwind_slots(scheme.indptr, scheme.indices, potential, mobility, PAIR_FLOOR, out)
-    return out
+def face_outflows(system, assembled, pressure):
+    """(F,) the outflow of every face of a flux form at the pressure (N,) [Pa] [m^d/s]:
+    sum over the face pieces of w_a (flux matrix)(p - shift_a)."""
+    scheme = system.scheme
+    total = np.zeros(scheme.faces.n_faces)
+    for data, weights, shift in assembled.face_pieces:
+        potential = pressure if shift is None else pressure - shift
+        # every face's coefficients sum to zero: take out the mean, or a large pressure level
+        # would leave its round-off in the fluxes of a reservoir at rest
+        outflow = scheme.flux_matrix(data) @ (potential - potential.mean())
+        total += outflow if weights is None else weights * outflow
+    return total
 
 
-def scaled_pairs(scheme, data, pair_mobility):
-    """Values (nnz,) of S with every off-diagonal entry times its pair mobility and the
-    diagonal minus the sum of the row's off-diagonal entries (rows sum to zero)."""
-    out = np.empty_like(data)
-    _scale_rows(scheme.indptr, scheme.indices, data, pair_mobility, out)
+def upwind_face_mobilities(faces, potential, mobility):
+    """(F,) mobility [1/(Pa s)] of every face: that of the particle with the higher potential
+    (N,) [Pa], plus PAIR_FLOOR times the face mean; equal potentials take the mean."""
+    out = np.empty(faces.n_faces)
+    _upwind_faces(faces.left, faces.right, potential, mobility, PAIR_FLOOR, out)
     return out
 
 
 @numba.njit(cache=True)
-def _upwind_slots(indptr, indices, potential, mobility, floor, out):
-    for i in range(indptr.shape[0] - 1):
-        for slot in range(indptr[i], indptr[i + 1]):
-            j = indices[slot]
-            if j == i:
-                continue
-            mean = 0.5 * (mobility[i] + mobility[j])
-            if potential[i] > potential[j]:
-                out[slot] = mobility[i] + floor * mean
-            elif potential[j] > potential[i]:
-                out[slot] = mobility[j] + floor * mean
-            else:
-                out[slot] = mean
-
-
-@numba.njit(cache=True)
-def _scale_rows(indptr, indices, data, pair_mobility, out):
-    for i in range(indptr.shape[0] - 1):
-        diagonal_slot = -1
-        total = 0.0
-        for slot in range(indptr[i], indptr[i + 1]):
-            if indices[slot] == i:
-                diagonal_slot = slot
-            else:
-                out[slot] = data[slot] * pair_mobility[slot]
-                total += out[slot]
-        if diagonal_slot >= 0:
-            out[diagonal_slot] = -total
+def _upwind_faces(left, right, potential, mobility, floor, out):
+    for f in range(left.shape[0]):
+        i, j = left[f], right[f]
+        mean = 0.5 * (mobility[i] + mobility[j])
+        if potential[i] > potential[j]:
+            out[f] = mobility[i] + floor * mean
+        elif potential[j] > potential[i]:
+            out[f] = mobility[j] + floor * mean
+        else:
+            out[f] = mean

@@ -50,6 +50,7 @@ def _apply(state, update):
     state.pressure_solves += update.solves
     state.nonlinear_iterations += update.nonlinear_iterations
     state.step_nonlinear_iterations = update.step_nonlinear_iterations
+    state.conservation_error = max(state.conservation_error, update.correction)
     state.controls = update.controls.copy()
     return update
 

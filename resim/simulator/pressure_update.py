@@ -89,12 +89,31 @@ def update_pressure(setup, state, consistent=False):
                 terms.same_upwinding(result.pressure):
             break
         directions, controls = result.pressure, result.controls
+    if setup.system.conservative:
+        return _conservative_update(setup, terms, result, state.pressure, length, solves,
+                                    nonlinear)
     if effects.time_dependent:
         pressure_rate, correction = _conserve_volume(setup, terms, result, state.pressure, length)
         return PressureUpdate(result, result.well_rates, correction, solves, nonlinear, length,
                               pressure_rate)
     rates, correction = _balanced_rates(setup, result.well_rates, result.controls)
     return PressureUpdate(result, rates, correction, solves, nonlinear)
+
+
+def _conservative_update(setup, terms, result, old_pressure, length, solves, nonlinear):
+    """A flux form needs no correction: its well rates are the operator's. What is left is
+    the linear solve's round-off in the global balance (sources, wells, faces and storage
+    sum to ~1e-12 of the throughput, not to zero: the pressure level is ~100 times the
+    drawdowns); without a prescribed pressure the BHP wells take it, so that every
+    particle balances exactly, and ``correction`` reports it relative to the throughput."""
+    pressure_rate = None
+    stored = 0.0
+    if length is not None:
+        pressure_rate = (result.pressure - old_pressure) / length
+        # accumulation is phi c_t / dt: this is the volume rate taken up [m^3/s]
+        stored = float((setup.bulk_volume * terms.accumulation) @ (result.pressure - old_pressure))
+    rates, correction = _balanced_rates(setup, result.well_rates, result.controls, stored)
+    return PressureUpdate(result, rates, correction, solves, nonlinear, length, pressure_rate)
 
 
 def _conserve_volume(setup, terms, result, old_pressure, length):
@@ -125,12 +144,14 @@ def _conserve_volume(setup, terms, result, old_pressure, length):
     return (result.pressure - old_pressure) / length, float(abs(imbalance) / scale)
 
 
-def _balanced_rates(setup, rates, controls):
-    """Rates whose sum balances the domain: the BHP wells absorb the discrete imbalance."""
+def _balanced_rates(setup, rates, controls, stored=0.0):
+    """Rates whose sum balances the domain (net inflow = ``stored`` [m^3/s], the volume
+    taken up by compression): the BHP wells absorb the imbalance, discrete (non-conservative
+    schemes) or the solve's round-off (flux forms)."""
     if setup.fixed_pressure.any():
         return rates, 0.0
-    imbalance = rates.sum() + setup.face_inflow.sum()
-    scale = np.abs(rates).sum() + setup.face_inflow.sum()
+    imbalance = rates.sum() + setup.face_inflow.sum() - stored
+    scale = max(np.abs(rates).sum() + setup.face_inflow.sum(), abs(stored))
     free = (np.asarray(controls) == WellControl.BHP) & (rates != 0)
     if not free.any() or scale == 0:
         return rates, 0.0

@@ -13,6 +13,16 @@ from .schedule import pvi
 from .state import initial_state
 from .wells import external_terms, phase_rates, well_rates
 
+CONSERVATION = {
+    True: "flux form: every particle's balance is a sum of face fluxes F_IJ = -F_JI, the well "
+          "rates are the operator's; conservation_error is the linear solve's round-off in the "
+          "global balance, taken by the BHP wells",
+    False: "not a flux form: pair fluxes are recovered after each pressure solve; "
+           "conservation_error is the operator's rate imbalance absorbed by the BHP wells (or "
+           "the pressure-level shift of a closed compressible reservoir)",
+}
+"""The ``conservation`` global attribute, by whether the scheme is a flux form."""
+
 
 def water_balance(setup, state):
     """Injected + released by expansion - produced - change in place [m^3]."""
@@ -65,6 +75,7 @@ def record(setup, state, interval):
         "recovery_factor": state.oil_produced / oil_in_place(setup),
         "cumulative_water_injected": state.water_injected,
         "pressure_solves": state.pressure_solves,
+        "conservation_error": state.conservation_error,
         "time_steps": state.steps,
         "nonlinear_iterations": state.nonlinear_iterations,
         "step_nonlinear_iterations": state.step_nonlinear_iterations,
@@ -99,6 +110,7 @@ def state_from_record(setup, time, values, count):
     state.pressure_solves = int(values["pressure_solves"])
     state.nonlinear_iterations = int(values["nonlinear_iterations"])
     state.water_released = _finite_or_zero(values.get("water_released"))
+    state.conservation_error = _finite_or_zero(values.get("conservation_error"))
     state.water_produced += state.water_released
     if setup.effects.time_dependent or setup.effects.phase_form:
         # the old pressure of a time-dependent step; the upwind directions of the phase form
@@ -142,6 +154,7 @@ def global_attributes(case, setup):
         "scene_path": str(case.path),
         "resim_version": __version__,
         "scheme": setup.system.scheme.name,
+        "conservation": CONSERVATION[setup.system.conservative],
         "mode": str(case.mode),
         "smoothing_ratio": float(setup.cloud.smoothing_ratio),
         "effects": ",".join(setup.effects.names),

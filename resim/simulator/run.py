@@ -83,7 +83,8 @@ def _run_to_file(case, path, restart, progress):
                 bar.close()
     summary = RunSummary(state.steps, state.pressure_solves, state.reports, timers.pressure,
                          timers.transport, timers.output, clock.perf_counter() - started,
-                         recorder.max_balance, len(timers.failures), recorder.max_imbalance,
+                         recorder.max_balance, len(timers.failures), state.conservation_error,
+                         setup.system.conservative,
                          tuple(setup.effects.names), tuple(setup.effects.terms),
                          dict(state.limit_counts), state.nonlinear_iterations)
     if progress:
@@ -97,13 +98,11 @@ class _Recorder:
     def __init__(self, setup, writer, timers):
         self.setup, self.writer, self.timers = setup, writer, timers
         self.max_balance = 0.0
-        self.max_imbalance = 0.0
 
     def __call__(self, state, interval):
         start = clock.perf_counter()
         values = record(self.setup, state, interval)
         self.max_balance = max(self.max_balance, abs(values["water_volume_balance_relative"]))
-        self.max_imbalance = max(self.max_imbalance, interval.balance_correction)
         self.writer.append(state.time, values)
         self.timers.output += clock.perf_counter() - start
 

@@ -15,14 +15,20 @@ from ..effects import build_effects
 from ..effects.base import EffectContext
 from ..fluids.mobility import PhaseMobility
 from ..pressure.linear_solvers import ReusedPreconditioner
-from ..pressure.system import PressureSystem
+from ..pressure.system import PressureSystem, build_scheme
 from .faces import face_conditions, face_particles
 from .fluxes import RECOVERY_TOLERANCE
 from .transport.phase import pair_list
 from .wells import place_wells
 
 PRESSURE_TOLERANCE = 1e-9
-"""Relative residual of the IMPES pressure solves (the fluxes are balanced exactly anyway)."""
+"""Relative residual of the IMPES pressure solves of a scheme that is not a flux form (its
+fluxes are recovered and balanced exactly anyway)."""
+
+CONSERVATIVE_PRESSURE_TOLERANCE = 1e-12
+"""Relative residual of the IMPES pressure solves of a flux form: its fluxes are the
+operator's, so the residual is what the particle balances are off by (routed exactly, but
+it is the run's conservation error)."""
 
 BOUND_TOLERANCE = 1e-10
 """Saturations must stay within their accepted range to this."""
@@ -37,6 +43,7 @@ class Setup:
     permeability: np.ndarray      # (N, d, d) [m^2]
     bulk_volume: np.ndarray       # [m^3]
     pore_volume: np.ndarray       # [m^3]
+    thickness: float              # [m] of a 2D model (1 in 3D): bulk = cell volume * thickness
     mobility: PhaseMobility       # lambda_w(S), lambda_o(S), f_w(S)
     wells: tuple                  # resim.simulator.wells.PlacedWell
     system: PressureSystem
@@ -74,18 +81,19 @@ def build_setup(case):
     case.validate()
     cloud, rock = case.model.build(case.particles)
     thickness = rock.thickness
-    bulk = rock.bulk_volumes(cloud)
     mobility = PhaseMobility(case.relperm, case.fluid.water.viscosity, case.fluid.oil.viscosity)
-    dirichlet, flux, inflow = face_conditions(case.boundary, cloud, thickness)
-    system = PressureSystem(cloud, case.numerics.scheme, dirichlet, flux)
+    scheme = build_scheme(case.numerics.scheme, cloud)
+    dirichlet, flux, inflow = face_conditions(case.boundary, cloud, thickness, scheme)
+    system = PressureSystem(cloud, scheme, dirichlet, flux)
+    bulk = rock.bulk_volumes(system.volumes)
     wells = tuple(place_wells(case.wells, cloud, rock.permeability, thickness, system.scheme.name))
     initial = case.initial.saturation_at(cloud.points, case.relperm)
     context = EffectContext(cloud, rock.porosity, rock.permeability, case.relperm, mobility)
     effects = build_effects(case.effects, context, case.mode)
     pairs = None
     if effects.phase_form and case.mode != "pressure":
-        pairs = pair_list(system.full_matrix(rock.permeability), bulk)
-    _hydrostatic_faces(case.boundary, cloud, dirichlet, effects, initial)
+        pairs = pair_list(system, rock.permeability, thickness)
+    _hydrostatic_faces(case.boundary, cloud, scheme, dirichlet, effects, initial)
     initial_pressure = None
     if effects.time_dependent:
         initial_pressure = np.full(cloud.n_particles, float(case.initial.pressure))
@@ -93,21 +101,23 @@ def build_setup(case):
         if head is not None:
             initial_pressure += head
     method = case.numerics.linear_solver
-    return Setup(case, cloud, rock.permeability, bulk, rock.pore_volumes(cloud), mobility, wells,
+    return Setup(case, cloud, rock.permeability, bulk, rock.pore_volumes(system.volumes), thickness,
+                 mobility, wells,
                  system, inflow, float(case.initial.uniform_saturation(case.relperm)), initial,
                  effects, pairs, initial_pressure,
-                 ReusedPreconditioner(method, PRESSURE_TOLERANCE),
+                 ReusedPreconditioner(method, CONSERVATIVE_PRESSURE_TOLERANCE
+                                      if system.conservative else PRESSURE_TOLERANCE),
                  ReusedPreconditioner(method, RECOVERY_TOLERANCE))
 
 
-def _hydrostatic_faces(faces, cloud, dirichlet, effects, saturation):
+def _hydrostatic_faces(faces, cloud, scheme, dirichlet, effects, saturation):
     """A pressure face holds its pressure at its shallowest particle and the hydrostatic
     pressure of the initial fluid below it, when an effect gives a head (gravity: a uniform
     value would drive a circulation through the face)."""
     for face in faces or []:
         if face.type != "pressure":
             continue
-        on_face = face_particles(face, cloud) & dirichlet.mask
+        on_face = face_particles(face, cloud, scheme) & dirichlet.mask
         head = effects.hydrostatic_head(on_face, saturation)
         if head is not None:
             dirichlet.values[on_face] = face.pressure + head[on_face]

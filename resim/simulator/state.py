@@ -32,6 +32,7 @@ class State:
     nonlinear_iterations: int = 0
     step_nonlinear_iterations: int = 0
     reports: int = 0
+    conservation_error: float = 0.0       # largest relative global imbalance so far
     limit_counts: dict = field(default_factory=dict)
 
     def copy(self):

@@ -52,6 +52,7 @@ def pressure_interval(setup, state, consistent=False):
     state.pressure_solves += update.solves
     state.nonlinear_iterations += update.nonlinear_iterations
     state.step_nonlinear_iterations = update.step_nonlinear_iterations
+    state.conservation_error = max(state.conservation_error, update.correction)
     state.controls = update.controls.copy()
     if not setup.effects.time_dependent:
         state.pressure = interval.pressure

@@ -16,7 +16,8 @@ class RunSummary:
     total_seconds: float
     max_balance_relative: float
     failures: int
-    max_rate_imbalance: float = 0.0
+    conservation_error: float = 0.0
+    conservative: bool = True
     effects: tuple = ()
     terms: tuple = ()
     limit_counts: dict = None
@@ -35,6 +36,12 @@ class RunSummary:
                 f"{self.pressure_seconds:.2f} + transport {self.transport_seconds:.2f} + output "
                 f"{self.output_seconds:.2f} s; max |water balance| = "
                 f"{self.max_balance_relative:.2e} of the pore volume; {self.failures} retried steps; "
-                f"largest volume correction (the meshless operator's rate imbalance absorbed by "
-                f"the BHP wells, or the pressure-level shift of a closed compressible reservoir) "
-                f"{self.max_rate_imbalance:.2e}")
+                f"{self._conservation()}")
+
+    def _conservation(self):
+        if self.conservative:
+            return (f"conservation error {self.conservation_error:.2e} of the throughput (flux "
+                    "form: the linear solve's round-off, taken by the BHP wells)")
+        return (f"largest volume correction {self.conservation_error:.2e} (not a flux form: the "
+                "operator's rate imbalance absorbed by the BHP wells, or the pressure-level "
+                "shift of a closed compressible reservoir)")

@@ -164,7 +164,7 @@ THEIS_RATE = 100.0                               # [m^3/day]
 THEIS_OIL_COMPRESSIBILITY = 1e-8                 # [1/Pa], the only compressible one
 THEIS_SWC = 0.1
 THEIS_END, THEIS_REPORT = 5.0, 1.0               # [day]
-THEIS_STEPS = (0.1, 0.05)                        # pressure intervals [day]
+THEIS_STEPS = (0.1, 0.05, 0.025)                 # pressure intervals [day]
 THEIS_TIMES = (4.0, 5.0)                         # compared report times [day]
 THEIS_RADII = (40.0, 320.0)                      # from the well particle [m]
 
@@ -178,12 +178,12 @@ def line_source_drawdown(radius, time, compressibility):
 
 @pytest.fixture(scope="module")
 def theis_errors():
-    """{pressure interval [day]: {report time [day]: max relative drawdown error}} and the
+    """{pressure interval [day]: {report time [day]: max relative drawdown error}}, the
     largest share of the first ring of image wells (the closed boundary) at the compared
-    particles and times."""
+    particles and times, and {pressure interval: {report time: drawdown (ring,) [Pa]}}."""
     compressibility = (1 - THEIS_SWC) * THEIS_OIL_COMPRESSIBILITY
     centre = (0.5 * THEIS_LENGTH, 0.5 * THEIS_LENGTH)
-    errors, boundary = {}, 0.0
+    errors, boundary, drawdowns = {}, 0.0, {}
     for step in THEIS_STEPS:
         data = scene([producer(centre, THEIS_RATE)], THEIS_END, THEIS_REPORT, THEIS_SPACING,
                      (0.0, 0.0, THEIS_OIL_COMPRESSIBILITY), step, swc=THEIS_SWC)
@@ -194,12 +194,13 @@ def theis_errors():
         well = int(np.argmin(np.hypot(x - centre[0], y - centre[1])))
         radius = np.hypot(x - x[well], y - y[well])
         ring = (radius > THEIS_RADII[0]) & (radius < THEIS_RADII[1])
-        errors[step] = {}
+        errors[step], drawdowns[step] = {}, {}
         for day in THEIS_TIMES:
             k = int(np.flatnonzero(np.isclose(dataset["time"].values, day * DAY))[0])
             drawdown = INITIAL_PRESSURE - dataset["pressure"].values[k, ring]
             exact = line_source_drawdown(radius[ring], day * DAY, compressibility)
             errors[step][day] = float(np.abs(drawdown / exact - 1).max())
+            drawdowns[step][day] = drawdown
             images = sum(line_source_drawdown(np.hypot(x[ring] - xi, y[ring] - yi), day * DAY,
                                               compressibility)
                          for xi, yi in ((-x[well], y[well]), (2 * THEIS_LENGTH - x[well], y[well]),
@@ -207,30 +208,35 @@ def theis_errors():
             boundary = max(boundary, float((images / exact).max()))
     print(f"\nTheis, max |drawdown / E1 - 1| at {THEIS_RADII[0]:g}-{THEIS_RADII[1]:g} m: {errors}; "
           f"closed boundary (image wells) <= {boundary:.2e}")
-    return errors, boundary
+    return errors, boundary, drawdowns
 
 
 def test_theis_reservoir_is_infinite_acting(theis_errors):
-    _, boundary = theis_errors
+    _, boundary, _ = theis_errors
     # the four nearest image wells add at most 0.59 % of the line source (at 5 days, 320 m)
     assert boundary < 0.01
 
 
 def test_theis_drawdown_matches_the_line_source(theis_errors):
-    errors, _ = theis_errors
-    # measured, dt = 0.05 day: 1.07 % at 4 days, 1.05 % at 5 days (dt = 0.1 day: 1.40, 1.30 %)
+    errors, _, _ = theis_errors
+    # measured, dt = 0.05 day: 1.08 % at 4 days, 0.94 % at 5 days (dt = 0.1 day: 1.30, 1.10 %)
     for day in THEIS_TIMES:
-        assert errors[THEIS_STEPS[-1]][day] < 0.012
-        assert errors[THEIS_STEPS[0]][day] < 0.016
+        assert errors[THEIS_STEPS[1]][day] < 0.012
+        assert errors[THEIS_STEPS[0]][day] < 0.014
 
 
-def test_theis_error_decreases_with_the_pressure_step(theis_errors):
-    errors, _ = theis_errors
-    coarse, fine = (errors[step] for step in THEIS_STEPS)
-    # backward Euler in time: measured ratios fine / coarse 0.76 (4 days) and 0.80 (5 days),
-    # above the first-order 0.5 because the spatial error (20 m) is part of it
+def test_theis_time_error_is_first_order(theis_errors):
+    """Backward Euler: halving the pressure step halves the change of the drawdown."""
+    _, _, drawdowns = theis_errors
+    coarse, medium, fine = (drawdowns[step] for step in THEIS_STEPS)
+    ratios = {}
     for day in THEIS_TIMES:
-        assert fine[day] < 0.85 * coarse[day]
+        ratios[day] = (np.abs(fine[day] - medium[day]).max()
+                       / np.abs(medium[day] - coarse[day]).max())
+    print(f"change of the drawdown, (0.05 -> 0.025 day) / (0.1 -> 0.05 day): {ratios}")
+    # measured 0.4989 (4 days), 0.4991 (5 days)
+    for day in THEIS_TIMES:
+        assert 0.45 < ratios[day] < 0.55
 
 
 # ---------------------------------------------------------------------------- contrast
@@ -265,18 +271,18 @@ def test_compressibility_contrast_waterflood_runs(contrast_runs, transport):
     assert dataset["time"].values[-1] == pytest.approx(FLOOD_END * DAY, rel=1e-12)
     saturation = dataset["water_saturation"].values
     pressure = dataset["pressure"].values
-    # measured S_w in [0.099882, 0.8836] (explicit), [0.099881, 0.8825] (local-implicit): the
+    # measured S_w in [0.099867, 0.8834] (explicit), [0.099866, 0.8824] (local-implicit): the
     # connate water is compressed below S_wc as the pressure rises, by at most S_wc c_w dp
     assert saturation.min() >= 0.0 and saturation.max() <= 1.0
     compressed = FLOOD_SWC * (1 - FLOOD_COMPRESSIBILITIES[1] * (pressure.max() - INITIAL_PRESSURE))
     assert saturation.min() >= compressed - 1e-12 and saturation.min() < FLOOD_SWC
     assert saturation.max() > 0.8
     # the pressure builds up while the oil (c_o = 1e-8) is compressed: measured average
-    # 200.0, 226.3, 249.4, 268.8, 285.0, 298.4, 309.3, 318.1, 325.1, 330.6, 335.6 bar
+    # 200.0, 226.6, 250.0, 269.6, 285.9, 299.4, 310.3, 319.0, 325.9, 331.1, 335.0 bar (explicit)
     average = average_pressure(dataset)
-    assert np.all(np.diff(average) > 4 * BAR)
+    assert np.all(np.diff(average) > 3 * BAR)
     assert 120 * BAR < average[-1] - average[0] < 150 * BAR
-    # the injector stays under rate control below 400 bar (measured 396.8 bar at the end)
+    # the injector stays under rate control below 400 bar (measured 397.0 bar at the end)
     assert np.all(dataset["well_control"].values[:, 0] == 0)
 
 

@@ -42,10 +42,11 @@ def buoyancy_scale(setup, saturation):
 
 
 @pytest.mark.parametrize("label, kwargs, tolerance", [
-    # measured max |F| / scale: 1.8e-28, 2.0e-15, 4.6e-13, 3.9e-15, 8.5e-16
-    ("lattice, oil at rest", {}, 1e-20),
+    # measured max |F| / scale: 2.4e-14, 5.6e-15, 6.8e-15, 7.3e-15, 1.2e-14; a face flux sums
+    # its stencil (13-20 potentials of ~1e5 Pa), so its round-off is not zero
+    ("lattice, oil at rest", {}, 1e-13),
     ("jittered 0.3", {"jitter": 0.3}, 1e-13),
-    ("anisotropy 1000 at 30 deg, jittered", {"jitter": 0.25, "permeability": ANISOTROPIC}, 1e-11),
+    ("anisotropy 1000 at 30 deg, jittered", {"jitter": 0.25, "permeability": ANISOTROPIC}, 1e-13),
     ("3D jittered", {"dimension": 3, "jitter": 0.2}, 1e-13),
     ("water at rest", {"jitter": 0.25, "water_saturation": 0.9}, 1e-13),
 ])
@@ -67,10 +68,10 @@ def test_a_segregated_column_stays_at_rest():
     # is at rest in its own potential and immobile in the other's zone
     zones = [{"lower": [0, 0], "upper": [20, 15], "water_saturation": 0.9}]
     setup, interval, before, state = interval_and_transport(rest_case(jitter=0.25, zones=zones))
-    # measured 4.8e-16 and 2.6e-15: the interface pairs keep 1e-15 of their mean mobility
-    # (PAIR_FLOOR) so that the two zones' pressures stay coupled
-    assert np.abs(interval.transport.operator.total_flux).max() <= 1e-14 * buoyancy_scale(setup, before)
-    assert np.abs(state.saturation - before).max() <= 1e-13
+    # measured 1.1e-14 and 2.1e-13 (after 10 days): the interface faces keep 1e-15 of their
+    # mean mobility (PAIR_FLOOR) so that the two zones' pressures stay coupled
+    assert np.abs(interval.transport.operator.total_flux).max() <= 1e-13 * buoyancy_scale(setup, before)
+    assert np.abs(state.saturation - before).max() <= 1e-12
 
 
 def overturn(days=600.0):
@@ -201,7 +202,7 @@ def test_a_scene_without_gravity_builds_no_gravity_term(monkeypatch):
     import resim.simulator.transport.phase as phase
     for module, name in ((simulation_setup, "pair_list"), (transport, "PhaseTransport"),
                          (phase, "phase_operator"), (phase, "advance_phases"),
-                         (pressure_terms, "upwind_pair_mobilities")):
+                         (pressure_terms, "upwind_face_mobilities")):
         monkeypatch.setattr(module, name, refuse)     # no effect code, no phase form
     data = scene([], "5 m", end="20 day", report="10 day",
                  wells=[{"name": "I", "type": "injector", "position": [0, 0], "rate": "5 m3/day"},

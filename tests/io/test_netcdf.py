@@ -36,7 +36,7 @@ def record(k):
         "cumulative_oil": 86.4 * k, "recovery_factor": 0.02 * k,
         "cumulative_water_injected": 86.4 * k, "pressure_solves": 10 * k, "time_steps": 10 * k,
         "nonlinear_iterations": 0, "step_nonlinear_iterations": k, "water_released": 0.5 * k,
-        "limiting_effect": k % 4,
+        "limiting_effect": k % 4, "conservation_error": 1e-15 * k,
     }
 
 

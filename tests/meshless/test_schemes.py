@@ -1,4 +1,6 @@
-"""The four pressure schemes: kernels against dense twins, exactness, moment properties."""
+"""The kernel pressure schemes (paper and consistent): kernels against dense twins, exactness,
+moment properties; the registry. The conservative scheme has its own tests
+(test_conservative.py)."""
 
 import numpy as np
 import pytest
@@ -14,7 +16,7 @@ from manufactured import on_face
 
 PAPER_SCHEMES = ("scalar", "split", "tensor")
 SMOOTHING_RATIOS = (1.2, 1.5, 2.0)
-ALL_SCHEMES = tuple(SCHEMES)
+ALL_SCHEMES = tuple(name for name, cls in SCHEMES.items() if not cls.conservative)
 ANISOTROPIC = {1: np.array([[2.5]]),
                2: np.array([[12.0, 5.0], [5.0, 12.0]]),
                3: np.array([[3.0, 1.0, 0.5], [1.0, 4.0, 0.2], [0.5, 0.2, 5.0]])}
@@ -40,9 +42,10 @@ def operator_scale(matrix, pressure):
 
 
 def test_registry():
-    assert set(SCHEMES) == {"scalar", "split", "tensor", "consistent"}
-    assert DEFAULT_SCHEME == "consistent"
-    assert scheme_class("default") is SCHEMES["consistent"]
+    assert set(SCHEMES) == {"scalar", "split", "tensor", "consistent", "conservative"}
+    assert DEFAULT_SCHEME == "conservative"
+    assert scheme_class("default") is SCHEMES["conservative"]
+    assert [name for name, cls in SCHEMES.items() if cls.conservative] == ["conservative"]
     for name, cls in SCHEMES.items():
         assert cls.name == name
     with pytest.raises(ValueError, match=r"unknown scheme 'mpfa'; valid schemes: .*consistent"):

@@ -146,7 +146,6 @@ def test_duplicate_points(cloud):
 
 @pytest.mark.parametrize("scheme, smoothing, count, needed", [
     ("consistent", 0.6, 2, 5),  # a corner sees its two edge neighbours only
-    ("default", 0.6, 2, 5),
     ("scalar", 0.4, 0, 2),     # support 0.8 dx: nobody at all
     ("split", 0.4, 0, 2),
     ("tensor", 0.4, 0, 2),

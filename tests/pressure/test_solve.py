@@ -85,10 +85,13 @@ def test_info_describes_the_solve():
     pressure, info = solve_pressure(cloud, np.eye(2), dirichlet=(boundary, np.zeros(boundary.sum())),
                                     source=np.ones(cloud.n_particles), return_info=True)
     assert isinstance(info, PressureSolveInfo)
-    assert info.scheme == DEFAULT_SCHEME == "consistent"
+    assert info.scheme == DEFAULT_SCHEME == "conservative"
     assert info.n_particles == cloud.n_particles == pressure.shape[0]
     system = PressureSystem(cloud)
-    assert info.nnz == system.scheme.nnz == cloud.n_pairs + cloud.n_particles
+    # the face neighbours of the face neighbours: 13 per row on a lattice, ~18 jittered
+    assert info.nnz == system.scheme.nnz and 12 * cloud.n_particles < info.nnz < 20 * cloud.n_particles
+    assert info.fluxes.shape == (cloud.n_particles,) * 2 and info.balance_error < 1e-12
+    assert info.dirichlet_rates.sum() == pytest.approx(1.0, rel=1e-12)   # the source, V = 1
     assert info.linear.method == "direct" and info.linear.residual < 1e-12
     assert info.nonlinear is None and info.fallback_particles.size == 0
     assert min(info.setup_seconds, info.assembly_seconds, info.solve_seconds) >= 0
@@ -133,14 +136,26 @@ def test_smoothing_and_volumes_arguments_rebuild_the_cloud():
     cloud = lattice([0, 0], [1, 1], 0.1, smoothing_ratio=1.2)
     boundary = cloud.boundary_mask
     dirichlet = (boundary, np.zeros(boundary.sum()))
-    _, narrow = solve_pressure(cloud, np.eye(2), dirichlet=dirichlet, source=1.0, return_info=True)
-    _, wide = solve_pressure(cloud, np.eye(2), dirichlet=dirichlet, source=1.0, smoothing=2.0,
-                             return_info=True)
+    options = dict(dirichlet=dirichlet, source=1.0, scheme="consistent")
+    _, narrow = solve_pressure(cloud, np.eye(2), return_info=True, **options)
+    _, wide = solve_pressure(cloud, np.eye(2), smoothing=2.0, return_info=True, **options)
     assert wide.nnz == cloud.with_smoothing_ratio(2.0).n_pairs + cloud.n_particles > narrow.nnz
     # doubling every volume leaves the consistent operator unchanged (T_IJ ~ V_J / sum V_J)
-    p1 = solve_pressure(cloud, np.eye(2), dirichlet=dirichlet, source=1.0)
-    p2 = solve_pressure(cloud, np.eye(2), dirichlet=dirichlet, source=1.0, volumes=2 * cloud.volumes)
+    p1 = solve_pressure(cloud, np.eye(2), **options)
+    p2 = solve_pressure(cloud, np.eye(2), volumes=2 * cloud.volumes, **options)
     np.testing.assert_allclose(p2, p1, rtol=1e-12, atol=1e-14)
+
+
+def test_the_conservative_scheme_needs_no_smoothing_ratio_and_no_volumes():
+    """Its cells are the Voronoi cells: the same solution at any smoothing ratio (the
+    neighbour lists only seed the cell search) and whatever volumes are passed."""
+    cloud = perturbed_lattice([0, 0], [1, 1], 0.1, 0.3, seed=4)
+    boundary = cloud.boundary_mask
+    options = dict(dirichlet=(boundary, np.zeros(boundary.sum())), source=1.0)
+    reference = solve_pressure(cloud, np.eye(2), **options)
+    for extra in ({"smoothing": 0.6}, {"smoothing": 2.5}, {"volumes": 2 * cloud.volumes}):
+        np.testing.assert_allclose(solve_pressure(cloud, np.eye(2), **extra, **options),
+                                   reference, rtol=1e-11, atol=1e-14)
 
 
 def test_initial_guess_at_the_solution_needs_no_iteration():

@@ -29,7 +29,7 @@ def test_constant_model_gives_isotropic_si_tensors_and_pore_volumes():
     np.testing.assert_allclose(rock.permeability, np.broadcast_to(300 * MILLIDARCY * np.eye(2),
                                                                   (900, 2, 2)), rtol=1e-6)
     assert rock.thickness == 10.0
-    assert rock.pore_volumes(cloud).sum() == pytest.approx(600 * 600 * 10 * 0.2, rel=1e-12)
+    assert rock.pore_volumes(cloud.volumes).sum() == pytest.approx(600 * 600 * 10 * 0.2, rel=1e-12)
 
 
 def test_3d_model_has_3x3_tensors_and_no_thickness():
@@ -37,7 +37,7 @@ def test_3d_model_has_3x3_tensors_and_no_thickness():
     cloud = model.build_cloud(Particles(spacing=10.0))
     rock = model.rock(cloud)
     assert rock.permeability.shape == (cloud.n_particles, 3, 3) and rock.thickness == 1.0
-    assert rock.pore_volumes(cloud).sum() == pytest.approx(100 * 60 * 20 * 0.2, rel=1e-12)
+    assert rock.pore_volumes(cloud.volumes).sum() == pytest.approx(100 * 60 * 20 * 0.2, rel=1e-12)
     with pytest.raises(ValueError, match=r"^geometry\.thickness: a 3D model has no thickness"):
         constant_model(upper=("100 m", "60 m", "20 m"), thickness="1 m")
 

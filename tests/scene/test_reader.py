@@ -74,7 +74,7 @@ def test_quarter_five_spot_values_are_si():
     assert cloud.n_particles == 3600
     np.testing.assert_allclose(rock.permeability[:, 0, 0], 300 * MILLIDARCY, rtol=1e-6)
     assert rock.thickness == 10.0
-    assert rock.pore_volumes(cloud).sum() == pytest.approx(600 * 600 * 10 * 0.2)
+    assert rock.pore_volumes(cloud.volumes).sum() == pytest.approx(600 * 600 * 10 * 0.2)
 
 
 def test_buckley_leverett_has_face_conditions_and_no_wells():

@@ -88,10 +88,11 @@ def study(request):
 
 
 # measured (shipped numerics), dx = 5, 2.5, 1.25 m:
-#   favourable: L1 1.86e-2, 1.03e-2, 4.26e-3; front error +1.45e-2, +8.2e-3, +4.7e-3 of L
-#   adverse:    L1 1.89e-2, 7.85e-3, 4.80e-3; front error +4.46e-2, +1.93e-2, +1.05e-2 of L
-FINEST_L1 = {"favourable": 6e-3, "adverse": 7e-3}
-FINEST_FRONT = {"favourable": 7e-3, "adverse": 1.5e-2}
+#   favourable: L1 1.04e-2, 6.64e-3, 2.56e-3; front error +9.2e-3, +5.0e-3, +2.6e-3 of L
+#   adverse:    L1 9.08e-3, 4.31e-3, 3.10e-3; front error +1.96e-2, +1.07e-2, +6.3e-3 of L
+# (a uniform 1D flow has no particle with a larger CFL rate than the others: all explicit)
+FINEST_L1 = {"favourable": 3.5e-3, "adverse": 4e-3}
+FINEST_FRONT = {"favourable": 4e-3, "adverse": 8e-3}
 
 
 def test_l1_error_falls_with_refinement(study):
@@ -99,7 +100,7 @@ def test_l1_error_falls_with_refinement(study):
     errors = [row[1] for row in rows]
     assert all(fine < coarse for coarse, fine in zip(errors, errors[1:])), errors
     rate = np.polyfit(np.log(SPACINGS), np.log(errors), 1)[0]
-    assert rate > 0.5, rate          # measured 1.06 (favourable), 0.99 (adverse)
+    assert rate > 0.5, rate          # measured 1.01 (favourable), 0.78 (adverse)
     assert errors[-1] < FINEST_L1[name]
 
 
@@ -108,7 +109,7 @@ def test_front_position_error_falls_with_refinement(study):
     errors = [abs(row[2]) for row in rows]
     assert all(fine < coarse for coarse, fine in zip(errors, errors[1:])), errors
     rate = np.polyfit(np.log(SPACINGS), np.log(errors), 1)[0]
-    assert rate > 0.5, rate          # measured 0.81 (favourable), 1.04 (adverse)
+    assert rate > 0.5, rate          # measured 0.90 (favourable), 0.82 (adverse)
     assert errors[-1] < FINEST_FRONT[name]
 
 

@@ -14,7 +14,7 @@ import scipy.sparse as sp
 
 import resim
 from resim.pressure.linear_solvers import solve_linear
-from resim.pressure.system import PressureSystem
+from resim.pressure.system import PressureSystem, build_scheme
 from resim.scene.case import FaceBoundary
 from resim.simulator.faces import face_conditions
 from resim.simulator.fluxes import recover_fluxes
@@ -37,8 +37,9 @@ def jittered_problem(outlet):
     cloud = resim.perturbed_lattice([0.0, 0.0], [200.0, 200.0], 10.0, 0.25, seed=3)
     n = cloud.n_particles
     faces = [FaceBoundary("xmax", "pressure", pressure=OUTLET_PRESSURE)] if outlet else []
-    dirichlet, flux, _ = face_conditions(faces, cloud, THICKNESS)
-    system = PressureSystem(cloud, "consistent", dirichlet, flux)
+    scheme = build_scheme("consistent", cloud)
+    dirichlet, flux, _ = face_conditions(faces, cloud, THICKNESS, scheme)
+    system = PressureSystem(cloud, scheme, dirichlet, flux)
     bulk = cloud.volumes * THICKNESS
     injector = int(np.argmin(np.linalg.norm(cloud.points - [50.0, 60.0], axis=1)))
     producer = int(np.argmin(np.linalg.norm(cloud.points - [120.0, 140.0], axis=1)))
@@ -147,8 +148,9 @@ def test_iterative_recovery_balances_to_round_off_of_each_throughput():
     round-off of every particle's own throughput, or the transport drifts (test_impes)."""
     cloud = resim.perturbed_lattice([0.0, 0.0], [600.0, 600.0], 10.0, 0.25, seed=8)
     n = cloud.n_particles
-    dirichlet, flux, _ = face_conditions([], cloud, THICKNESS)
-    system = PressureSystem(cloud, "consistent", dirichlet, flux)
+    scheme = build_scheme("consistent", cloud)
+    dirichlet, flux, _ = face_conditions([], cloud, THICKNESS, scheme)
+    system = PressureSystem(cloud, scheme, dirichlet, flux)
     matrix = system.full_matrix(np.broadcast_to(PERMEABILITY / VISCOSITY, (n, 2, 2)).copy())
     bulk = cloud.volumes * THICKNESS
     x, y = cloud.points.T

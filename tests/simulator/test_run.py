@@ -73,7 +73,10 @@ def test_output_is_a_netcdf_time_series_with_units(written):
         assert dataset["time"].attrs["units"] == "s"
         assert dataset.attrs["scene"] == case.text and "[[wells]]" in dataset.attrs["scene"]
         assert dataset.attrs["resim_version"] == resim.__version__
-        assert dataset.attrs["scheme"] == "consistent"
+        assert dataset.attrs["scheme"] == "conservative"
+        assert dataset.attrs["conservation"].startswith("flux form")
+        # the linear solve's round-off in the global balance: measured <= 1e-15 here
+        assert 0.0 <= dataset["conservation_error"].values.max() <= 1e-12
         assert np.allclose(dataset["pvi"].values, [0.0, 0.05, 0.1], rtol=0, atol=1e-12)
         # rates positive for production: the injector's water rate is negative
         assert np.allclose(dataset["well_water_rate"].values[1:, 0], -200.0 / DAY, rtol=1e-12)

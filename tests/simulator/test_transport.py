@@ -12,7 +12,7 @@ import pytest
 import resim
 from resim.fluids import mobility as rp
 from resim.fluids.relperm import CoreyRelPerm
-from resim.pressure.system import PressureSystem
+from resim.pressure.system import PressureSystem, build_scheme
 from resim.simulator.faces import face_conditions
 from resim.simulator.fluxes import recover_fluxes
 from resim.simulator.transport.upwind import advance, cfl_rates, transport_operator
@@ -29,8 +29,9 @@ def operator():
     """Transport operator of random-pressure fluxes balanced for an injector and a producer."""
     cloud = resim.perturbed_lattice([0.0, 0.0], [200.0, 200.0], 10.0, 0.25, seed=5)
     n = cloud.n_particles
-    dirichlet, flux, _ = face_conditions([], cloud, THICKNESS)
-    system = PressureSystem(cloud, "consistent", dirichlet, flux)
+    scheme = build_scheme("consistent", cloud)
+    dirichlet, flux, _ = face_conditions([], cloud, THICKNESS, scheme)
+    system = PressureSystem(cloud, scheme, dirichlet, flux)
     matrix = system.full_matrix(np.broadcast_to(1e-10 * np.eye(2), (n, 2, 2)).copy())
     bulk = cloud.volumes * THICKNESS
     pressure = 1e7 + 2e4 * np.random.default_rng(7).standard_normal(n)

@@ -1,20 +1,23 @@
 """Registry of the meshless schemes for -div(M grad p).
 
-==============  =============================================  ==========
-name            discretisation                                 stencil
-==============  =============================================  ==========
-``scalar``      eq. (25), isotropic M, harmonic means        one ring
-``split``       eqs. (29)-(32), spherical + deviatoric parts   two rings
-``tensor``      eqs. (31)-(32) on the full tensor              two rings
-``consistent``  moment-corrected transmissibilities (resim)    one ring
-==============  =============================================  ==========
+================  =============================================  ==============
+name              discretisation                                 stencil
+================  =============================================  ==============
+``scalar``        eq. (25), isotropic M, harmonic means          one ring
+``split``         eqs. (29)-(32), spherical + deviatoric parts   two rings
+``tensor``        eqs. (31)-(32) on the full tensor              two rings
+``consistent``    moment-corrected transmissibilities (resim)    one ring
+``conservative``  flux form on the virtual (Voronoi) faces       faces of faces
+================  =============================================  ==============
 """
 
+from .conservative import ConservativeScheme
 from .consistent import ConsistentScheme
 from .paper import ScalarScheme, SplitScheme, TensorScheme
 
-SCHEMES = {cls.name: cls for cls in (ScalarScheme, SplitScheme, TensorScheme, ConsistentScheme)}
-DEFAULT_SCHEME = "consistent"
+SCHEMES = {cls.name: cls for cls in (ScalarScheme, SplitScheme, TensorScheme, ConsistentScheme,
+                                     ConservativeScheme)}
+DEFAULT_SCHEME = "conservative"
 
 
 def scheme_class(name):

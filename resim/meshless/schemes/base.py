@@ -28,6 +28,8 @@ class Scheme:
     isotropic_only = False
     amg_friendly = True
     """False where AMG-preconditioned GMRES does not converge: ``auto`` then solves by LU."""
+    conservative = False
+    """True for a flux form: one flux per pair of cells, F_IJ = -F_JI."""
 
     @classmethod
     def required_neighbours(cls, dimension):
@@ -35,7 +37,14 @@ class Scheme:
         return dimension
 
     def __init__(self, cloud, pattern):
+        if not cloud.is_uniform:
+            raise ValueError(f"scheme {self.name!r} needs a uniform cloud (one spacing on every "
+                             "axis); this cloud is graded or layered: use the default scheme")
         self.cloud = cloud
+        self.volumes = cloud.volumes
+        """(N,) the volumes the rows balance over [m^d]."""
+        self.boundary_areas = cloud.boundary_areas
+        """(N,) each particle's boundary area [m^(d-1)]."""
         self.indptr, self.indices = pattern
         self.pair_position, self.diagonal_position = locate_one_ring(
             self.indptr, self.indices, cloud.neighbour_offsets, cloud.neighbour_indices)
@@ -44,6 +53,16 @@ class Scheme:
     @property
     def nnz(self):
         return self.indices.shape[0]
+
+    @property
+    def side_area(self):
+        """(N, 2d) the boundary area of each particle on each box side (lower x, upper x,
+        lower y, ...) [m^(d-1)]: the cloud's boundary area vectors split by axis."""
+        vectors = self.cloud.boundary_normals * self.cloud.boundary_areas[:, None]
+        sides = np.empty((self.cloud.n_particles, 2 * self.cloud.dimension))
+        sides[:, 0::2] = np.maximum(-vectors, 0.0)
+        sides[:, 1::2] = np.maximum(vectors, 0.0)
+        return sides
 
     def fill(self, tensor, boundary):
         """Values (nnz,) of S for the coefficient tensor (N, d, d) and the boundary rows."""

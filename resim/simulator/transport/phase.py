@@ -18,16 +18,15 @@ flux dominates both phases flow with it; when buoyancy or capillarity dominates
 they flow against each other (counter-current). Water volume is conserved to
 round-off (every pair flux leaves one particle and enters the other).
 
-T_IJ are two-point pair transmissibilities of the permeability: the symmetric part
-of ``V S(K)`` of the meshless operator, negative values dropped (they would make
-the buoyancy flux anti-diffusive; on K-orthogonal clouds there are none).
+T_IJ are the two-point transmissibilities of the permeability on the faces of the
+conservative operator, negative values dropped (they would make the buoyancy flux
+anti-diffusive; on Voronoi faces with a diagonal K there are none).
 """
 
 from dataclasses import dataclass
 
 import numba
 import numpy as np
-import scipy.sparse as sp
 
 from .base import Transport
 
@@ -67,17 +66,16 @@ class PairList:
         return out
 
 
-def pair_list(permeability_matrix, bulk_volumes):
-    """:class:`PairList` of the symmetric pattern of S(K) (N, N) [1/s per Pa... of K] and
-    T_IJ = max(-(V S + (V S)^T)_IJ / 2, 0) [m^3]; bulk_volumes (N,) [m^3]."""
-    scaled = sp.diags(bulk_volumes) @ permeability_matrix
-    symmetric = (0.5 * (scaled + scaled.T)).tocoo()
-    upper = symmetric.row < symmetric.col
-    rows = symmetric.row[upper].astype(np.int64)
-    cols = symmetric.col[upper].astype(np.int64)
-    order = np.lexsort((cols, rows))
-    transmissibility = np.maximum(-symmetric.data[upper][order], 0.0)
-    return PairList(rows[order], cols[order], transmissibility, permeability_matrix.shape[0])
+def pair_list(system, permeability, thickness):
+    """:class:`PairList` of the faces of a conservative pressure system, with the two-point
+    transmissibilities T = max(tau(K), 0) * thickness [m^3] of the permeability (N, d, d)
+    [m^2] (the K-orthogonal part of the face flux; a negative one would make the buoyancy
+    flux anti-diffusive); thickness [m] (1 in 3D)."""
+    scheme = system.scheme
+    faces = scheme.faces
+    transmissibility = np.maximum(scheme.two_point(permeability), 0.0) * thickness
+    return PairList(faces.left.astype(np.int64), faces.right.astype(np.int64), transmissibility,
+                    system.n_particles)
 
 
 class PhaseTransport(Transport):

@@ -39,7 +39,11 @@ IMPLICIT_GAIN = 8.0
 """Explicit step gain sought by the local implicit step (see module docstring)."""
 
 IMPLICIT_LIMIT = 0.01
-"""Largest fraction of the particles updated implicitly (at least 16 particles)."""
+"""Largest fraction of the particles updated implicitly (at least 16 particles; particles
+whose rates tie, to :data:`TIE_TOLERANCE`, are all in the set or all out of it)."""
+
+TIE_TOLERANCE = 1e-9
+"""Relative difference of two CFL rates below which they count as equal."""
 
 
 class UpwindTransport(Transport):
@@ -118,9 +122,17 @@ def implicit_set(rate, pressure):
     """Particles to update implicitly (ordered by decreasing pressure, i.e. upwind first),
     from the CFL rates (N,) [1/s] and the pressure (N,) [Pa]."""
     cap = max(16, int(IMPLICIT_LIMIT * rate.size))
-    candidates = np.flatnonzero(rate > rate.max() / IMPLICIT_GAIN)
-    if candidates.size > cap:
-        candidates = candidates[np.argsort(rate[candidates])[::-1][:cap]]
+    ranked = np.sort(rate)[::-1]
+    count = int(np.count_nonzero(ranked > ranked[0] / IMPLICIT_GAIN))
+    if count == 0:
+        return np.zeros(0, dtype=np.int64)
+    # the particles tied with the smallest rate kept (to round-off) all come or all stay
+    # out, so a symmetric field keeps a symmetric set whatever order the ties come in
+    smallest = ranked[min(count, cap) - 1]
+    chosen = rate >= smallest * (1.0 - TIE_TOLERANCE)
+    if np.count_nonzero(chosen) > cap:
+        chosen = rate > smallest * (1.0 + TIE_TOLERANCE)
+    candidates = np.flatnonzero(chosen)
     return candidates[np.argsort(-pressure[candidates], kind="stable")]
 
 

@@ -1,0 +1,180 @@
+"""Virtual faces of a cloud: its Voronoi cells clipped to the cloud's box, as a face list.
+
+Each particle's cell is the set of points nearer to it than to any other particle (in the
+cloud's metric: coordinates scaled per axis by ``cloud.axis_scale``, the Voronoi diagram
+computed there and mapped back), clipped to the box. The cells tile the box, so the face
+between I and J is the same seen from either side: its area vector ``A_IJ = -A_JI`` and its
+centroid. That gives, to round-off,
+
+* closure: ``sum_J A_IJ + (boundary pieces of I) = 0`` (the divergence theorem for constants);
+* the volume identity: ``sum_J A_IJ (x_IJ - x_I)^T + (boundary) = V_I Id`` (for linear fields),
+
+with ``V_I`` the cell volume. A conservative flux form built on these faces is exact for
+linear fields. The cells are computed locally (:mod:`resim.meshless.cells2d`, ``cells3d``)
+from the cloud's neighbour lists; a cell that the neighbour lists cannot certify complete is
+redone with the neighbours a k-d tree finds within twice its radius.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import cells2d, cells3d
+
+TOLERANCE = 1e-10
+"""Faces and edges shorter than this fraction of the spacing are degenerate (dropped)."""
+
+MAX_RETRIES = 6
+
+
+@dataclass(frozen=True, eq=False)
+class VirtualFaces:
+    """The faces (F of them) and cells of a cloud, in physical coordinates.
+
+    left, right (F,): the particles of each face, left < right; area (F, d): area vector
+    |s| n from left to right [m^(d-1)]; centroid (F, d) [m]; volumes (N,) cell volumes [m^d];
+    side_area (N, 2d) and side_centroid (N, 2d, d): the pieces of each cell on the box
+    sides (lower x, upper x, lower y, ...), with outward normals ``SIDE_NORMALS``.
+    """
+
+    left: np.ndarray
+    right: np.ndarray
+    area: np.ndarray
+    centroid: np.ndarray
+    volumes: np.ndarray
+    side_area: np.ndarray
+    side_centroid: np.ndarray
+
+    @property
+    def n_faces(self):
+        return self.left.shape[0]
+
+    @property
+    def dimension(self):
+        return self.area.shape[1]
+
+    def side_normals(self):
+        """(2d, d) outward unit normals of the box sides."""
+        d = self.dimension
+        normals = np.zeros((2 * d, d))
+        for axis in range(d):
+            normals[2 * axis, axis], normals[2 * axis + 1, axis] = -1.0, 1.0
+        return normals
+
+    def boundary_area_vectors(self):
+        """(N, d) sum of the outward area vectors of each cell's box pieces [m^(d-1)]."""
+        return self.side_area @ self.side_normals()
+
+    def closure(self):
+        """(N, d) sum of each cell's area vectors, boundary included: zero to round-off."""
+        total = self.boundary_area_vectors().copy()
+        np.add.at(total, self.left, self.area)
+        np.add.at(total, self.right, -self.area)
+        return total
+
+
+def virtual_faces(cloud):
+    """The :class:`VirtualFaces` of a cloud (2D or 3D, with a box ``cloud.lower .. upper``)."""
+    d = cloud.dimension
+    if d == 1:
+        return _faces_1d(cloud)
+    scale = cloud.axis_scale
+    points = np.ascontiguousarray(cloud.points / scale)
+    lower, upper = cloud.lower / scale, cloud.upper / scale
+    kernel = cells2d.clip_cells if d == 2 else cells3d.clip_cells
+    tolerance = TOLERANCE * cloud.spacing
+    n = cloud.n_particles
+    width = cloud.smoothing_ratio * cloud.local_spacing
+    everyone = np.arange(n, dtype=np.int64)
+    slot_area, slot_centroid, volumes, side_area, side_centroid, radius, complete = kernel(
+        points, everyone, cloud.neighbour_offsets, cloud.neighbour_indices, width, lower, upper,
+        tolerance)
+    slots = [(np.repeat(everyone, cloud.neighbour_counts()), cloud.neighbour_indices, slot_area,
+              slot_centroid)]
+    redo = np.flatnonzero(~complete)
+    tree = cKDTree(points) if redo.size else None
+    for _ in range(MAX_RETRIES):
+        if redo.size == 0:
+            break
+        width[redo] = 2.0 * np.maximum(radius[redo], width[redo])
+        offsets, indices = _candidates(tree, points, redo, 2.0 * width[redo])
+        found = kernel(points, redo, offsets, indices, width[redo], lower, upper, tolerance)
+        slots = [_without(piece, redo) for piece in slots]
+        slots.append((np.repeat(redo, np.diff(offsets)), indices, found[0], found[1]))
+        volumes[redo], side_area[redo], side_centroid[redo], radius[redo] = found[2:6]
+        redo = redo[~found[6]]
+    if redo.size:
+        raise ValueError(f"the cells of particles {redo[:10].tolist()} cannot be closed: their "
+                         "neighbourhoods are empty or degenerate (isolated or collinear points)")
+    left, right, area, centroid = _matched_faces(slots, tolerance, cloud)
+    factor = float(np.prod(scale))
+    return VirtualFaces(left, right, factor * area / scale, centroid * scale, factor * volumes,
+                        factor * side_area / np.repeat(scale, 2), side_centroid * scale)
+
+
+def _faces_1d(cloud):
+    """1D: a face (area 1) between consecutive particles at their midpoint; the cells reach
+    the box ends."""
+    x = cloud.points[:, 0]
+    order = np.argsort(x, kind="stable")
+    sorted_x = x[order]
+    middle = 0.5 * (sorted_x[1:] + sorted_x[:-1])
+    left, right = order[:-1], order[1:]
+    swap = left > right
+    area = np.where(swap, -1.0, 1.0)[:, None]
+    low, high = np.where(swap, right, left), np.where(swap, left, right)
+    edges = np.concatenate([[cloud.lower[0]], middle, [cloud.upper[0]]])
+    volumes = np.empty(x.size)
+    volumes[order] = np.diff(edges)
+    side_area = np.zeros((x.size, 2))
+    side_centroid = np.zeros((x.size, 2, 1))
+    side_area[order[0], 0], side_area[order[-1], 1] = 1.0, 1.0
+    side_centroid[order[0], 0, 0], side_centroid[order[-1], 1, 0] = edges[0], edges[-1]
+    return VirtualFaces(low.astype(np.int64), high.astype(np.int64), area, middle[:, None],
+                        volumes, side_area, side_centroid)
+
+
+def _candidates(tree, points, particles, radii):
+    """CSR (offsets, indices) of the points within ``radii`` of each particle (itself left out)."""
+    lists = tree.query_ball_point(points[particles], radii)
+    found = [np.asarray([j for j in near if j != i], dtype=np.int64)
+             for i, near in zip(particles, lists)]
+    offsets = np.concatenate([[0], np.cumsum([f.size for f in found])]).astype(np.int64)
+    return offsets, np.concatenate(found) if found else np.zeros(0, np.int64)
+
+
+def _without(piece, particles):
+    """A slot piece (rows, columns, area, centroid) without the rows of ``particles``."""
+    rows, columns, area, centroid = piece
+    keep = ~np.isin(rows, particles)
+    return rows[keep], columns[keep], area[keep], centroid[keep]
+
+
+def _matched_faces(slots, tolerance, cloud):
+    """(left, right, area, centroid) of the faces: each seen from both sides, matched, the two
+    views averaged (A = (A_IJ - A_JI) / 2); degenerate faces dropped, one-sided ones refused."""
+    rows = np.concatenate([s[0] for s in slots])
+    columns = np.concatenate([s[1] for s in slots])
+    area = np.concatenate([s[2] for s in slots])
+    centroid = np.concatenate([s[3] for s in slots])
+    size = np.linalg.norm(area, axis=1)
+    real = size > TOLERANCE * cloud.spacing ** (area.shape[1] - 1)
+    rows, columns, area, centroid = rows[real], columns[real], area[real], centroid[real]
+    low, high = np.minimum(rows, columns), np.maximum(rows, columns)
+    order = np.lexsort((rows, high, low))
+    low, high, rows = low[order], high[order], rows[order]
+    area, centroid = area[order], centroid[order]
+    first = np.ones(low.size, bool)
+    first[1:] = (low[1:] != low[:-1]) | (high[1:] != high[:-1])
+    starts = np.flatnonzero(first)
+    counts = np.diff(np.append(starts, low.size))
+    if np.any(counts != 2):
+        bad = starts[counts != 2][0]
+        raise ValueError(f"the cells of particles {int(low[bad])} and {int(high[bad])} do not "
+                         "share their face (a one-sided face): the cloud is too irregular for "
+                         "its support; increase the smoothing ratio")
+    from_low, from_high = starts, starts + 1       # rows sorted: low's view first
+    face_area = 0.5 * (area[from_low] - area[from_high])
+    face_centroid = 0.5 * (centroid[from_low] + centroid[from_high])
+    return low[from_low], high[from_low], face_area, face_centroid

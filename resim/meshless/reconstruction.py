@@ -1,0 +1,95 @@
+"""Least-squares gradients over the face neighbours of a cloud's virtual faces.
+
+For particle I with face neighbours K (weights w_IK = |A_IK| / |r_IK|, area over distance),
+the gradient ``G_I = sum_K c_IK (p_K - p_I)`` minimises sum_K w_IK (p_K - p_I - G.r_IK)^2:
+``c_IK = B_I^-1 w_IK r_IK`` with ``B_I = sum_K w_IK r_IK r_IK^T``. It is exact for linear
+fields whenever the neighbours span the d directions. A ``mask`` (P,) leaves neighbours out
+(across a jump in the coefficient the field has a kink); a particle whose masked neighbours
+no longer span d directions keeps all of them.
+"""
+
+import numba
+import numpy as np
+
+from .small_linalg import CONDITION_LIMIT, invert_in_place
+
+
+def face_stencils(faces, n_particles, points, axis_scale=None):
+    """CSR (offsets (N+1,), neighbours (Q,), weights (Q,)) of every particle's face
+    neighbours, ascending, with the weights |A| / |r| of :mod:`resim.meshless.reconstruction`
+    taken in the cloud's metric (coordinates divided by ``axis_scale`` (d,)), where the cells
+    are Voronoi cells: a layered cloud weighs its lateral and vertical neighbours alike."""
+    left, right = faces.left, faces.right
+    rows = np.concatenate([left, right])
+    columns = np.concatenate([right, left])
+    scale = np.ones(points.shape[1]) if axis_scale is None else np.asarray(axis_scale, float)
+    size = np.linalg.norm(faces.area * scale, axis=1) / np.prod(scale)
+    weights = np.concatenate([size, size]) / np.linalg.norm(
+        (points[columns] - points[rows]) / scale, axis=1)
+    order = np.lexsort((columns, rows))
+    rows, columns, weights = rows[order], columns[order], weights[order]
+    offsets = np.zeros(n_particles + 1, dtype=np.int64)
+    np.add.at(offsets, rows + 1, 1)
+    return np.cumsum(offsets), columns.astype(np.int64), weights
+
+
+@numba.njit(cache=True)
+def gradient_coefficients(points, offsets, neighbours, weights, mask):
+    """(coefficients (Q, d), deficient (N,)): c_IK of the module docstring; ``deficient`` flags
+    the particles whose neighbours do not span d directions even unmasked."""
+    n, d = points.shape
+    coefficients = np.zeros((neighbours.shape[0], d))
+    deficient = np.zeros(n, dtype=np.bool_)
+    b = np.empty((d, d))
+    work = np.empty((d, d))
+    inverse = np.empty((d, d))
+    r = np.empty(d)
+    for i in range(n):
+        use_mask = True
+        for attempt in range(2):
+            b[:, :] = 0.0
+            for slot in range(offsets[i], offsets[i + 1]):
+                if use_mask and not mask[slot]:
+                    continue
+                k = neighbours[slot]
+                for a in range(d):
+                    r[a] = points[k, a] - points[i, a]
+                for a in range(d):
+                    for c in range(d):
+                        b[a, c] += weights[slot] * r[a] * r[c]
+            work[:, :] = b
+            if invert_in_place(work, inverse) < CONDITION_LIMIT:
+                break
+            if not use_mask:
+                deficient[i] = True
+                break
+            use_mask = False
+        if deficient[i]:
+            continue
+        for slot in range(offsets[i], offsets[i + 1]):
+            if use_mask and not mask[slot]:
+                continue
+            k = neighbours[slot]
+            for a in range(d):
+                r[a] = points[k, a] - points[i, a]
+            for a in range(d):
+                value = 0.0
+                for c in range(d):
+                    value += inverse[a, c] * r[c]
+                coefficients[slot, a] = weights[slot] * value
+    return coefficients, deficient
+
+
+@numba.njit(cache=True)
+def tensor_gradients(offsets, neighbours, coefficients, tensor):
+    """(N, d, d, d) gradient of a tensor field (N, d, d): [I, c, a, b] = d M_ab / d x_c at I."""
+    n, d = tensor.shape[0], tensor.shape[1]
+    out = np.zeros((n, d, d, d))
+    for i in range(n):
+        for slot in range(offsets[i], offsets[i + 1]):
+            k = neighbours[slot]
+            for c in range(d):
+                for a in range(d):
+                    for b in range(d):
+                        out[i, c, a, b] += coefficients[slot, c] * (tensor[k, a, b] - tensor[i, a, b])
+    return out

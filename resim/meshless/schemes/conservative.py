@@ -1,0 +1,396 @@
+"""Scheme ``conservative``: a flux form on the cloud's virtual (Voronoi) faces (resim's own).
+
+Every particle balances the fluxes through the faces of its cell
+(:mod:`resim.meshless.faces`) and its boundary pieces; one flux per face, added to one cell
+and taken from the other, so ``F_IJ = -F_JI`` and the balances of all particles sum to the
+boundary fluxes to round-off by construction. The flux from a to b through a face with area
+vector A and centroid x_s is
+
+    F_ab = -A . M_s g_s,   g_s = G_s + [(p_b - p_a) - G_s . r] A / (A . r),   r = x_b - x_a,
+
+that is ``-tau (p_b - p_a) - t_perp . G_s`` with ``t = M_s A``, the two-point coefficient
+``tau = A . M_s A / (A . r)`` (positive: A . r > 0 on the cells of any diagonal metric) and
+its remainder ``t_perp = t - tau r``. The correction acts along the face normal, not along
+r: on a layered cloud (cells 50:1) the segment to a neighbour in the next layer can lie
+nearly in the layer while its face is across it. G_s is the mean of the two particles' least-squares
+gradients over their face neighbours (:mod:`resim.meshless.reconstruction`), so g_s is exact
+for linear fields. M_s is the pair tensor of :mod:`resim.meshless.schemes.pair_means`
+(arithmetic for smooth M, harmonic across jumps) moved to the face centroid with the
+gradient of M, so that it is M(x_s) for a linear M: the scheme is then exact for linear
+pressure in linear M. Across a jump (material-aware reconstruction) a particle's gradient
+leaves out the neighbours in the other material, and a face uses only the gradient of the
+side(s) whose M is compatible with M_s. The balances are per cell volume (the Voronoi
+volumes, which tile the box); the matrix has the rows of the face neighbours of the face
+neighbours (13 non-zeros per row on a 2D lattice, about 20 on jittered clouds).
+"""
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import scipy.sparse as sp
+
+from ..faces import virtual_faces
+from ..small_linalg import symmetric_inverse_small
+from ..reconstruction import face_stencils, gradient_coefficients, tensor_gradients
+from .base import Scheme
+from .pair_means import SMOOTH_CONTRAST, normalised_inverses, pair_contrast, tensor_pair_mean
+
+
+@dataclass(frozen=True)
+class _Jumps:
+    """Where a material field jumps: gradient coefficients (Q, d) without the neighbours
+    across a jump, particles (N,) whose surroundings are smooth (their tensor gradient may
+    move a face tensor to its centroid), and the weights (F, 2) of the two particles'
+    gradients in every face."""
+
+    coefficients: np.ndarray
+    smooth: np.ndarray
+    side_weights: np.ndarray
+
+
+class ConservativeScheme(Scheme):
+    """Flux form on the virtual faces (see module docstring)."""
+
+    name = "conservative"
+    conservative = True
+
+    def __init__(self, cloud):
+        self.cloud = cloud
+        self.faces = virtual_faces(cloud)
+        n = cloud.n_particles
+        self.volumes = self.faces.volumes
+        self.boundary_areas = np.linalg.norm(self.faces.boundary_area_vectors(), axis=1)
+        self.stencil = face_stencils(self.faces, n, cloud.points, cloud.axis_scale)
+        offsets, neighbours, weights = self.stencil
+        self._coefficients, deficient = gradient_coefficients(
+            cloud.points, offsets, neighbours, weights, np.ones(neighbours.size, dtype=np.bool_))
+        if deficient.any():
+            bad = np.flatnonzero(deficient)
+            raise ValueError(f"particles {bad[:10].tolist()} have face neighbours in fewer than "
+                             f"{cloud.dimension} directions (collinear or coplanar points), so "
+                             "no gradient can be reconstructed there. The cells are Voronoi "
+                             "cells whatever the support, so no smoothing ratio helps: move or "
+                             "add particles so that every cell has neighbours in "
+                             f"{cloud.dimension} directions")
+        self.flux_indptr, self.flux_indices = _flux_pattern(
+            self.faces.left, self.faces.right, offsets, neighbours)
+        self.indptr, self.indices, self.left_position, self.right_position = _system_pattern(
+            n, self.faces.left, self.faces.right, self.flux_indptr, self.flux_indices)
+        self.diagonal_position = _diagonal_positions(self.indptr, self.indices)
+        self.fallback = np.zeros(n, bool)
+        self._jump_cache = None
+
+    @property
+    def side_area(self):
+        """(N, 2d) the area of each cell's pieces on the box sides [m^(d-1)]."""
+        return self.faces.side_area
+
+    def two_point(self, tensor):
+        """(F,) the two-point coefficient tau = A . M_s A / (A . r) of every face for the tensor
+        field (N, d, d) [m^(d-2) M]: the K-orthogonal part of the face flux."""
+        tensor = np.ascontiguousarray(tensor, dtype=float)
+        scales, inverses = normalised_inverses(tensor)
+        return _two_point(self.cloud.points, self.faces.left, self.faces.right, self.faces.area,
+                          tensor, scales, inverses, self.cloud.interface)
+
+    @classmethod
+    def required_neighbours(cls, dimension):
+        """Neighbours a particle needs among its candidates: enough to close its cell."""
+        return dimension
+
+    def flux_data(self, tensor, material=None):
+        """Values (nnz_F,) of the face-flux matrix (F, N) for the tensor field (N, d, d): the
+        outflow of every face, F = (flux matrix) p [m^d/s per unit of p]. ``material`` (N, d, d)
+        (default: the tensor) is the field whose jumps decide which neighbours enter the
+        gradients: a run passes its rock permeability, so that a mobility front, which moves
+        every step, never switches the stencils (the operator stays a smooth function of the
+        saturation)."""
+        tensor = np.ascontiguousarray(tensor, dtype=float)
+        jumps = self._jumps(tensor if material is None else material)
+        offsets, neighbours, _ = self.stencil
+        scales, inverses = normalised_inverses(tensor)
+        gradient = tensor_gradients(offsets, neighbours, self._coefficients, tensor)
+        faces = self.faces
+        data = np.zeros(self.flux_indices.size)
+        _fill_fluxes(self.cloud.points, faces.left, faces.right, faces.area, faces.centroid,
+                     tensor, scales, inverses, self.cloud.interface, gradient, jumps.smooth,
+                     jumps.side_weights, offsets, neighbours, jumps.coefficients,
+                     self.flux_indptr, self.flux_indices, data)
+        return data
+
+    def _jumps(self, material):
+        """:class:`_Jumps` of a material field (N, d, d), kept for the last array seen."""
+        if self._jump_cache is not None and self._jump_cache[0] is material:
+            return self._jump_cache[1]
+        field = np.ascontiguousarray(material, dtype=float)
+        offsets, neighbours, weights = self.stencil
+        scales, inverses = normalised_inverses(field)
+        interface = self.cloud.interface
+        mask = _compatible(offsets, neighbours, field, scales, inverses, interface)
+        coefficients = self._coefficients
+        if not mask.all():
+            coefficients, _ = gradient_coefficients(self.cloud.points, offsets, neighbours,
+                                                    weights, mask)
+        jumps = _Jumps(coefficients,
+                       _smooth_particles(offsets, neighbours, field, scales, inverses, interface),
+                       _side_weight_table(self.faces.left, self.faces.right, field, scales,
+                                          inverses, interface))
+        self._jump_cache = (material, jumps)
+        return jumps
+
+    def flux_matrix(self, flux_data):
+        """The face-flux matrix (F, N) CSR of values from :meth:`flux_data`."""
+        shape = (self.faces.n_faces, self.cloud.n_particles)
+        return sp.csr_matrix((flux_data, self.flux_indices, self.flux_indptr), shape=shape)
+
+    def divergence(self, flux_data, face_weights=None):
+        """Values (nnz,) of the system matrix: each particle's outflows over its volume; every
+        face's row times ``face_weights`` (F,) if given (phase mobilities)."""
+        values = flux_data if face_weights is None else \
+            flux_data * np.repeat(face_weights, np.diff(self.flux_indptr))
+        rows = np.repeat(np.arange(self.faces.n_faces), np.diff(self.flux_indptr))
+        nnz = self.indices.size
+        data = np.bincount(self.left_position, values / self.volumes[self.faces.left[rows]], nnz)
+        data -= np.bincount(self.right_position, values / self.volumes[self.faces.right[rows]],
+                            nnz)
+        return data
+
+    def fill(self, tensor, boundary):
+        return self.divergence(self.flux_data(tensor))
+
+    def uses_gradient_boundary_rows(self):
+        return False
+
+
+@numba.njit(cache=True)
+def _compatible(offsets, neighbours, tensor, scales, inverses, interface):
+    """(Q,) True where neighbour K may enter I's gradient: an interface particle, or M_K ~ M_I."""
+    mask = np.ones(neighbours.shape[0], dtype=np.bool_)
+    for i in range(offsets.shape[0] - 1):
+        for slot in range(offsets[i], offsets[i + 1]):
+            k = neighbours[slot]
+            if not interface[k] and pair_contrast(tensor, scales, inverses, i, k) > SMOOTH_CONTRAST:
+                mask[slot] = False
+    return mask
+
+
+@numba.njit(cache=True)
+def _smooth_particles(offsets, neighbours, tensor, scales, inverses, interface):
+    """(N,) True where M is smooth around the particle (no interface, no contrast above
+    SMOOTH_CONTRAST to a face neighbour): its gradient of M may move M_s to the centroid."""
+    n = offsets.shape[0] - 1
+    smooth = np.ones(n, dtype=np.bool_)
+    for i in range(n):
+        if interface[i]:
+            smooth[i] = False
+            continue
+        for slot in range(offsets[i], offsets[i + 1]):
+            k = neighbours[slot]
+            if interface[k] or pair_contrast(tensor, scales, inverses, i, k) > SMOOTH_CONTRAST:
+                smooth[i] = False
+                break
+    return smooth
+
+
+@numba.njit(cache=True)
+def _fill_fluxes(points, left, right, area, centroid, tensor, scales, inverses, interface,
+                 gradient, smooth, side_weights, offsets, neighbours, coefficients, indptr,
+                 indices, data):
+    """Write every face's outflow coefficients into its row of the flux matrix."""
+    d = points.shape[1]
+    pair = np.empty((d, d))
+    shift = np.empty((d, d))
+    t = np.empty(d)
+    r = np.empty(d)
+    perp = np.empty(d)
+    for f in range(left.shape[0]):
+        a, b = left[f], right[f]
+        tensor_pair_mean(tensor, scales, inverses, interface, a, b, pair)
+        if smooth[a] and smooth[b]:
+            _move_to_centroid(points, centroid, gradient, a, b, f, pair, shift)
+        normal_distance = 0.0
+        for u in range(d):
+            r[u] = points[b, u] - points[a, u]
+            normal_distance += area[f, u] * r[u]
+            value = 0.0
+            for v in range(d):
+                value += pair[u, v] * area[f, v]
+            t[u] = value
+        tau = 0.0
+        for u in range(d):
+            tau += t[u] * area[f, u]
+        tau /= normal_distance
+        for u in range(d):
+            perp[u] = t[u] - tau * r[u]
+        start, stop = indptr[f], indptr[f + 1]
+        row = indices[start:stop]
+        data[start + np.searchsorted(row, b)] -= tau
+        data[start + np.searchsorted(row, a)] += tau
+        for side in range(2):
+            owner = a if side == 0 else b
+            weight = side_weights[f, side]
+            if weight == 0.0:
+                continue
+            total = 0.0
+            for slot in range(offsets[owner], offsets[owner + 1]):
+                value = 0.0
+                for u in range(d):
+                    value += perp[u] * coefficients[slot, u]
+                value *= weight
+                data[start + np.searchsorted(row, neighbours[slot])] -= value
+                total += value
+            data[start + np.searchsorted(row, owner)] += total
+
+
+@numba.njit(cache=True)
+def _two_point(points, left, right, area, tensor, scales, inverses, interface):
+    """(F,) tau = A . M_s A / (A . r) of every face (M_s the pair tensor, not moved)."""
+    d = points.shape[1]
+    pair = np.empty((d, d))
+    out = np.empty(left.shape[0])
+    for f in range(left.shape[0]):
+        a, b = left[f], right[f]
+        tensor_pair_mean(tensor, scales, inverses, interface, a, b, pair)
+        quadratic = 0.0
+        normal_distance = 0.0
+        for u in range(d):
+            normal_distance += area[f, u] * (points[b, u] - points[a, u])
+            value = 0.0
+            for v in range(d):
+                value += pair[u, v] * area[f, v]
+            quadratic += value * area[f, u]
+        out[f] = quadratic / normal_distance
+    return out
+
+
+CENTROID_SHIFT_LIMIT = 0.5
+"""Largest relative change (Frobenius) of a face tensor by its move to the centroid: a
+linear M on a reasonable cloud moves it by a few per cent; a steep front is cut back
+(continuously) so that the face tensor stays positive definite."""
+
+
+@numba.njit(cache=True)
+def _move_to_centroid(points, centroid, gradient, a, b, f, pair, shift):
+    """Add to the face tensor ``pair`` (d, d) the mean gradient of M times the offset of the
+    face centroid from the pair midpoint, scaled down to CENTROID_SHIFT_LIMIT if larger."""
+    d = points.shape[1]
+    shift[:, :] = 0.0
+    for c in range(d):
+        offset = centroid[f, c] - 0.5 * (points[a, c] + points[b, c])
+        for u in range(d):
+            for v in range(d):
+                shift[u, v] += 0.5 * (gradient[a, c, u, v] + gradient[b, c, u, v]) * offset
+    size = 0.0
+    change = 0.0
+    for u in range(d):
+        for v in range(d):
+            size += pair[u, v] * pair[u, v]
+            change += shift[u, v] * shift[u, v]
+    scale = 1.0
+    if change > CENTROID_SHIFT_LIMIT * CENTROID_SHIFT_LIMIT * size:
+        scale = CENTROID_SHIFT_LIMIT * np.sqrt(size / change)
+    for u in range(d):
+        for v in range(d):
+            pair[u, v] += scale * shift[u, v]
+
+
+@numba.njit(cache=True)
+def _side_weight_table(left, right, tensor, scales, inverses, interface):
+    """(F, 2) weights of the two particles' gradients in every face: 1/2 each, or only the
+    one whose M is compatible with the face tensor when the other's is not."""
+    d = tensor.shape[1]
+    out = np.full((left.shape[0], 2), 0.5)
+    pair = np.empty((d, d))
+    pair_inverse = np.empty((d, d))
+    for f in range(left.shape[0]):
+        a, b = left[f], right[f]
+        tensor_pair_mean(tensor, scales, inverses, interface, a, b, pair)
+        symmetric_inverse_small(pair, pair_inverse)
+        ok_a = _face_contrast(tensor, scales, inverses, a, pair, pair_inverse) <= SMOOTH_CONTRAST
+        ok_b = _face_contrast(tensor, scales, inverses, b, pair, pair_inverse) <= SMOOTH_CONTRAST
+        if ok_a and not ok_b:
+            out[f, 0], out[f, 1] = 1.0, 0.0
+        elif ok_b and not ok_a:
+            out[f, 0], out[f, 1] = 0.0, 1.0
+    return out
+
+
+@numba.njit(cache=True)
+def _face_contrast(tensor, scales, inverses, i, pair, pair_inverse):
+    """max(tr(M_i^-1 M_s), tr(M_s^-1 M_i)) / d of particle i's tensor against the face's
+    (M_i^-1 = inverses[i] / scales[i], :func:`normalised_inverses`)."""
+    d = pair.shape[0]
+    forward = 0.0
+    backward = 0.0
+    for u in range(d):
+        for v in range(d):
+            forward += inverses[i, u, v] * pair[v, u]
+            backward += pair_inverse[u, v] * tensor[i, v, u]
+    return max(forward / scales[i], backward) / d
+
+
+@numba.njit(cache=True)
+def _flux_pattern(left, right, offsets, neighbours):
+    """CSR (indptr (F+1,), indices) of every face's columns: a, b and their face neighbours."""
+    nf = left.shape[0]
+    counts = np.zeros(nf + 1, dtype=np.int64)
+    for f in range(nf):
+        counts[f + 1] = 2 + (offsets[left[f] + 1] - offsets[left[f]]) + \
+            (offsets[right[f] + 1] - offsets[right[f]])
+    upper = np.cumsum(counts)
+    columns = np.empty(upper[-1], dtype=np.int64)
+    indptr = np.zeros(nf + 1, dtype=np.int64)
+    kept = 0
+    for f in range(nf):
+        start = upper[f]
+        m = 0
+        columns[start + m] = left[f]
+        m += 1
+        columns[start + m] = right[f]
+        m += 1
+        for owner in (left[f], right[f]):
+            for slot in range(offsets[owner], offsets[owner + 1]):
+                columns[start + m] = neighbours[slot]
+                m += 1
+        unique = np.unique(columns[start:start + m])
+        columns[kept:kept + unique.shape[0]] = unique
+        kept += unique.shape[0]
+        indptr[f + 1] = kept
+    return indptr, columns[:kept].copy()
+
+
+def _system_pattern(n, left, right, flux_indptr, flux_indices):
+    """The system matrix pattern (rows: the columns of every face of the particle) and the
+    positions in it of every flux-matrix entry for the face's left and right rows."""
+    rows = np.repeat(np.arange(left.size), np.diff(flux_indptr))
+    incidence = sp.csr_matrix((np.ones(2 * left.size), (np.concatenate([left, right]),
+                                                        np.tile(np.arange(left.size), 2))),
+                              shape=(n, left.size))
+    flux = sp.csr_matrix((np.ones(flux_indices.size), flux_indices, flux_indptr),
+                         shape=(left.size, n))
+    system = (incidence @ flux + sp.identity(n, format="csr")).tocsr()
+    system.sort_indices()
+    indptr, indices = system.indptr.astype(np.int64), system.indices.astype(np.int64)
+    left_position = _positions(indptr, indices, left[rows], flux_indices)
+    right_position = _positions(indptr, indices, right[rows], flux_indices)
+    return indptr, indices, left_position, right_position
+
+
+@numba.njit(cache=True)
+def _positions(indptr, indices, rows, columns):
+    """(K,) positions in the CSR pattern of the entries (rows[k], columns[k])."""
+    out = np.empty(rows.shape[0], dtype=np.int64)
+    for k in range(rows.shape[0]):
+        start, stop = indptr[rows[k]], indptr[rows[k] + 1]
+        out[k] = start + np.searchsorted(indices[start:stop], columns[k])
+    return out
+
+
+@numba.njit(cache=True)
+def _diagonal_positions(indptr, indices):
+    n = indptr.shape[0] - 1
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        out[i] = indptr[i] + np.searchsorted(indices[indptr[i]:indptr[i + 1]], i)
+    return out
