@@ -46,6 +46,10 @@ class LinearSolveInfo:
     solve_seconds: float
 
 
+
+REFINE_ABOVE = 1e-15
+"""Relative residual of a direct solve above which one refinement step follows."""
+
 def check_solver_name(method):
     """Raise ValueError for an unknown solver name."""
     if method not in SOLVERS:
@@ -94,6 +98,11 @@ def _solve_named(matrix, rhs, method, rtol, x0, max_iterations):
         setup = time.perf_counter() - start
         x = factor.solve(rhs)
         info_iterations = 1
+        if _relative_residual(matrix, x, rhs) > REFINE_ABOVE:
+            # one step of iterative refinement: LU without pivoting for stability leaves
+            # cond * eps (1e-12 on a compressible step) in the residual
+            x = x + factor.solve(rhs - matrix @ x)
+            info_iterations = 2
     else:
         preconditioner = make_preconditioner(matrix, method.split("-")[1])
         setup = time.perf_counter() - start

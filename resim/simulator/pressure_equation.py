@@ -88,6 +88,8 @@ class PressureTerms:
             self.reference = old_pressure
         if self.phase_form:
             self.reference = hydrostatic
+        self.steps_from_old_pressure = self.accumulation is not None and not self.phase_form
+        """True when the reference is the old pressure of a compressible step."""
 
     def total_mobility_at(self, factor):
         """(N,) lambda_t times a pressure update's mobility factor (N,) (None: 1)."""
@@ -110,6 +112,7 @@ class PressureTerms:
         terms.phase_form = False
         terms.accumulation, terms.accumulation_source = None, np.zeros(terms.total_mobility.size)
         terms.reference = None
+        terms.steps_from_old_pressure = False
         return terms
 
     def assemble(self, factor=None):

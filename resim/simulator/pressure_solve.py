@@ -20,7 +20,10 @@ from .well_controls import switch_controls
 from .wells import well_rates, well_terms
 
 MAX_CONTROL_ITERATIONS = 20
-NONLINEAR_TOLERANCE = 1e-9
+NONLINEAR_TOLERANCE = 1e-11
+"""Relative residual of the Newton / Picard pressure iterations: the well rates of a flux
+form are the operator's, so this residual is the run's conservation error (1e-9 left
+3e-10 of the throughput on stress_sensitive, 1e-11 leaves 3e-12 for 20 % more iterations)."""
 
 
 @dataclass
@@ -28,7 +31,11 @@ class WellSolveResult:
     """Pressure (N,) [Pa], the assembled operator at the solution
     (:class:`resim.simulator.pressure_equation.AssembledPressure`), the well controls (W,)
     it settled on, well rates (W,) [m^3/s, + injection], BHP (W,) [Pa], the mobility factor
-    (N,) of a pressure-dependent run (else None), and the work done."""
+    (N,) of a pressure-dependent run (else None), and the work done. ``change`` (N,) [Pa]:
+    the solution's departure from the reference pressure as the linear solve gave it, before
+    it was added to the reference (None after a nonlinear iteration): the pressure change of
+    a compressible step to full precision, where p - p_old of the rounded pressures keeps
+    only the digits below ~1e7 Pa."""
 
     pressure: np.ndarray
     assembled: object
@@ -39,6 +46,7 @@ class WellSolveResult:
     linear_iterations: int
     nonlinear_iterations: int = 0
     factor: np.ndarray | None = None
+    change: np.ndarray | None = None
 
     @property
     def matrix(self):
@@ -80,6 +88,24 @@ class WellPressureProblem:
             self.source + assembled.source + well_source, has_sink=bool(diagonal.any()))
 
 
+    def departure_rhs(self, reduced, rhs, start):
+        """rhs - reduced @ start of :meth:`linear_system` (None) for ``start`` (n_free,) the
+        old pressure of a compressible step, formed without the accumulation terms: their
+        phi c_t / dt p_old, huge for a short step, cancel exactly instead of leaving
+        eps phi c_t / dt |p| in every row."""
+        assembled, _ = self.assembled(None)
+        mobility = self.terms.total_mobility_at(None)
+        well_source, diagonal = well_terms(self.wells, self.controls, mobility, self.bulk_volumes)
+        plain, plain_rhs = self.system.reduced_from(
+            self.system.with_diagonal(assembled.matrix, diagonal),
+            self.source + (assembled.source - self.terms.accumulation_source) + well_source,
+            has_sink=True)
+        # the operator carries no flux for a constant: apply it to start - level (a pressure
+        # level of 1e7 Pa would leave its round-off in every row), the wells to the level too
+        level = float(np.median(start))
+        return plain_rhs - plain @ (start - level) - diagonal[self.system.free] * level
+
+
 def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effects):
     """Solve the pressure equation with well controls; returns a :class:`WellSolveResult`.
 
@@ -98,13 +124,14 @@ def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effec
     for _ in range(MAX_CONTROL_ITERATIONS):
         problem.controls = controls
         reduced, rhs = problem.linear_system(None)
-        unknowns, info = _solve_from(solver, reduced, rhs, terms)
+        unknowns, info, departure = _solve_from(solver, reduced, rhs, terms, problem)
         solves += 1
         iterations += info.iterations
         if method is not None:
             problem.factor = effects.mobility_factor
             iterate = newton if method == "newton" else picard
             unknowns, history = iterate(problem, unknowns, rtol=NONLINEAR_TOLERANCE)
+            departure = None
             nonlinear += history.iterations
             solves += history.iterations
         assembled, factor = problem.assembled(unknowns)
@@ -113,24 +140,35 @@ def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effec
         rates, bhp = well_rates(wells, controls, pressure, terms.total_mobility_at(factor))
         controls, changed = switch_controls(wells, controls, pressure, rates, bhp, shut_now)
         if not changed:
+            change = None
+            if departure is not None:
+                change = np.zeros(pressure.size)
+                change[terms.system.free] = departure
             return WellSolveResult(pressure, assembled, controls, rates, bhp, solves, iterations,
-                                   nonlinear, factor)
+                                   nonlinear, factor, change)
     raise RuntimeError(f"well controls did not settle in {MAX_CONTROL_ITERATIONS} solves: "
                        + ", ".join(f"{w.name}={int(c)}" for w, c in zip(wells, controls)))
 
 
-def _solve_from(solver, matrix, rhs, terms):
-    """Solve for the departure from ``terms.reference`` when there is one (round-off exact
-    for a state at rest, :class:`resim.simulator.pressure_equation.PressureTerms`)."""
+def _solve_from(solver, matrix, rhs, terms, problem):
+    """(unknowns, info, departure): solve for the departure from ``terms.reference`` when
+    there is one (round-off exact for a state at rest,
+    :class:`resim.simulator.pressure_equation.PressureTerms`; departure None otherwise)."""
     if terms.reference is None:
-        return _solve(solver, matrix, rhs)
+        return (*_solve(solver, matrix, rhs), None)
     system, reference = terms.system, terms.reference
     start = reference[system.free]
-    if matrix.shape[0] > system.free.size:     # bordered by the zero-mean datum
-        volumes = system.cloud.volumes
+    bordered = matrix.shape[0] > system.free.size     # by the zero-mean datum
+    if bordered:
+        volumes = system.volumes
         start = np.append(start - volumes @ reference / volumes.sum(), 0.0)
-    departure, info = _solve(solver, matrix, rhs - matrix @ start)
-    return start + departure, info
+        residual = rhs - matrix @ start
+    elif terms.steps_from_old_pressure:
+        residual = problem.departure_rhs(matrix, rhs, start)
+    else:
+        residual = rhs - matrix @ start
+    departure, info = _solve(solver, matrix, residual)
+    return start + departure, info, None if bordered else departure
 
 
 def _solve(solver, matrix, rhs):

@@ -102,18 +102,44 @@ def update_pressure(setup, state, consistent=False):
 
 def _conservative_update(setup, terms, result, old_pressure, length, solves, nonlinear):
     """A flux form needs no correction: its well rates are the operator's. What is left is
-    the linear solve's round-off in the global balance (sources, wells, faces and storage
-    sum to ~1e-12 of the throughput, not to zero: the pressure level is ~100 times the
-    drawdowns); without a prescribed pressure the BHP wells take it, so that every
-    particle balances exactly, and ``correction`` reports it relative to the throughput."""
-    pressure_rate = None
-    stored = 0.0
-    if length is not None:
-        pressure_rate = (result.pressure - old_pressure) / length
-        # accumulation is phi c_t / dt: this is the volume rate taken up [m^3/s]
-        stored = float((setup.bulk_volume * terms.accumulation) @ (result.pressure - old_pressure))
-    rates, correction = _balanced_rates(setup, result.well_rates, result.controls, stored)
-    return PressureUpdate(result, rates, correction, solves, nonlinear, length, pressure_rate)
+    the linear solve's error in the global balance (sources, wells, faces and storage sum to
+    the solver's tolerance, not to zero); without a prescribed pressure it is taken out, so
+    that every particle balances exactly, and ``correction`` reports it relative to the
+    throughput. A time-dependent step shifts the pressure level (a constant carries no
+    flux; it changes the storage and the BHP wells' rates), a steady one lets the BHP wells
+    take it."""
+    if length is None:
+        rates, correction = _balanced_rates(setup, result.well_rates, result.controls)
+        return PressureUpdate(result, rates, correction, solves, nonlinear)
+    correction = 0.0
+    if not setup.fixed_pressure.any():
+        correction = _shift_level(setup, terms, result, old_pressure)
+    change = result.change if result.change is not None and terms.steps_from_old_pressure \
+        else result.pressure - old_pressure
+    return PressureUpdate(result, result.well_rates, correction, solves, nonlinear, length,
+                          change / length)
+
+
+def _shift_level(setup, terms, result, old_pressure):
+    """Shift the pressure of a compressible step by the constant that closes the global
+    balance (storage = net inflow); returns the imbalance over the throughput."""
+    capacity = setup.bulk_volume * terms.accumulation     # phi c_t V / dt [m^3/(Pa s)]
+    mobility = terms.total_mobility_at(result.factor)
+    change = result.change if result.change is not None and terms.steps_from_old_pressure \
+        else result.pressure - old_pressure
+    bhp_response = sum(w.index * mobility[w.particle]
+                       for w, control in zip(setup.wells, result.controls)
+                       if control == WellControl.BHP)
+    inflow = result.well_rates.sum() + setup.face_inflow.sum()
+    imbalance = inflow - float(capacity @ change)
+    shift = imbalance / (capacity.sum() + bhp_response)
+    result.pressure = result.pressure + shift
+    result.change = change + shift
+    result.well_rates, result.well_bhp = well_rates(setup.wells, result.controls, result.pressure,
+                                                    mobility)
+    scale = max(float(np.abs(result.well_rates).sum() + np.abs(setup.face_inflow).sum()),
+                float(np.abs(capacity * change).sum()), 1e-300)
+    return float(abs(imbalance) / scale)
 
 
 def _conserve_volume(setup, terms, result, old_pressure, length):
@@ -144,14 +170,13 @@ def _conserve_volume(setup, terms, result, old_pressure, length):
     return (result.pressure - old_pressure) / length, float(abs(imbalance) / scale)
 
 
-def _balanced_rates(setup, rates, controls, stored=0.0):
-    """Rates whose sum balances the domain (net inflow = ``stored`` [m^3/s], the volume
-    taken up by compression): the BHP wells absorb the imbalance, discrete (non-conservative
-    schemes) or the solve's round-off (flux forms)."""
+def _balanced_rates(setup, rates, controls):
+    """Rates whose sum balances the domain: the BHP wells absorb the imbalance, discrete
+    (non-conservative schemes) or the solve's round-off (flux forms)."""
     if setup.fixed_pressure.any():
         return rates, 0.0
-    imbalance = rates.sum() + setup.face_inflow.sum() - stored
-    scale = max(np.abs(rates).sum() + setup.face_inflow.sum(), abs(stored))
+    imbalance = rates.sum() + setup.face_inflow.sum()
+    scale = np.abs(rates).sum() + setup.face_inflow.sum()
     free = (np.asarray(controls) == WellControl.BHP) & (rates != 0)
     if not free.any() or scale == 0:
         return rates, 0.0

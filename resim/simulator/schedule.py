@@ -55,14 +55,25 @@ def next_target(setup, state, injection_rate):
     return target, is_end
 
 
+SLIVER = 0.25
+"""A pressure step that would leave less than this fraction of itself before the next report
+or the end is split into two even ones instead: a sliver step of seconds stores pressure
+changes of 1e-4 Pa on pressures of 1e7 Pa, below what float64 resolves in its balance."""
+
+
 def pressure_step_length(setup, time):
     """Backward-Euler step [s] of a time-dependent pressure update at ``time`` [s]: the
     pressure interval, cut at the next report time and the end (reports in PVI stop the
     transport earlier)."""
     schedule = setup.case.schedule
     length = setup.case.numerics.pressure_interval
+    gap = np.inf
     if schedule.report_every:
-        length = min(length, next_report_time(time, schedule.report_every) - time)
+        gap = next_report_time(time, schedule.report_every) - time
     if schedule.end:
-        length = min(length, schedule.end - time)
+        gap = min(gap, schedule.end - time)
+    if gap <= length:
+        length = gap
+    elif gap < (1.0 + SLIVER) * length:
+        length = 0.5 * gap          # two even steps, not a full one and a sliver
     return max(length, setup.case.numerics.min_step)
