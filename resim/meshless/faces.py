@@ -17,6 +17,7 @@ redone with the neighbours a k-d tree finds within twice its radius.
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -151,30 +152,62 @@ def _without(piece, particles):
     return rows[keep], columns[keep], area[keep], centroid[keep]
 
 
+@numba.njit(cache=True)
+def _real(area, tolerance):
+    """(S,) True for the slots whose face area exceeds ``tolerance`` (most neighbour pairs of
+    a cloud share no face)."""
+    out = np.empty(area.shape[0], dtype=np.bool_)
+    limit = tolerance * tolerance
+    for k in range(area.shape[0]):
+        total = 0.0
+        for a in range(area.shape[1]):
+            total += area[k, a] * area[k, a]
+        out[k] = total > limit
+    return out
+
+
 def _matched_faces(slots, tolerance, cloud):
     """(left, right, area, centroid) of the faces: each seen from both sides, matched, the two
     views averaged (A = (A_IJ - A_JI) / 2); degenerate faces dropped, one-sided ones refused."""
-    rows = np.concatenate([s[0] for s in slots])
-    columns = np.concatenate([s[1] for s in slots])
-    area = np.concatenate([s[2] for s in slots])
-    centroid = np.concatenate([s[3] for s in slots])
-    size = np.linalg.norm(area, axis=1)
-    real = size > TOLERANCE * cloud.spacing ** (area.shape[1] - 1)
-    rows, columns, area, centroid = rows[real], columns[real], area[real], centroid[real]
+    real = [_real(piece[2], TOLERANCE * cloud.spacing ** (piece[2].shape[1] - 1))
+            for piece in slots]
+    rows = np.concatenate([piece[0][keep] for piece, keep in zip(slots, real)])
+    columns = np.concatenate([piece[1][keep] for piece, keep in zip(slots, real)])
+    area = np.concatenate([piece[2][keep] for piece, keep in zip(slots, real)])
+    centroid = np.concatenate([piece[3][keep] for piece, keep in zip(slots, real)])
     low, high = np.minimum(rows, columns), np.maximum(rows, columns)
-    order = np.lexsort((rows, high, low))
-    low, high, rows = low[order], high[order], rows[order]
-    area, centroid = area[order], centroid[order]
-    first = np.ones(low.size, bool)
-    first[1:] = (low[1:] != low[:-1]) | (high[1:] != high[:-1])
-    starts = np.flatnonzero(first)
-    counts = np.diff(np.append(starts, low.size))
-    if np.any(counts != 2):
-        bad = starts[counts != 2][0]
-        raise ValueError(f"the cells of particles {int(low[bad])} and {int(high[bad])} do not "
-                         "share their face (a one-sided face): the cloud is too irregular for "
-                         "its support; increase the smoothing ratio")
-    from_low, from_high = starts, starts + 1       # rows sorted: low's view first
+    key = low * np.int64(cloud.n_particles) + high
+    order = np.argsort(key, kind="stable")
+    from_low, from_high, bad = _pair_views(key[order], rows[order], low[order])
+    if bad >= 0:
+        a, b = int(low[order][bad]), int(high[order][bad])
+        raise ValueError(f"the cells of particles {a} and {b} do not share their face (a "
+                         "one-sided face): the cloud is too irregular for its support; "
+                         "increase the smoothing ratio")
+    from_low, from_high = order[from_low], order[from_high]
     face_area = 0.5 * (area[from_low] - area[from_high])
     face_centroid = 0.5 * (centroid[from_low] + centroid[from_high])
     return low[from_low], high[from_low], face_area, face_centroid
+
+
+@numba.njit(cache=True)
+def _pair_views(key, rows, low):
+    """(from_low, from_high (F,), bad): the positions in the sorted slots of each face's two
+    views, the low particle's first; ``bad`` the first slot of a face not seen exactly twice
+    (-1 if none)."""
+    count = key.shape[0] // 2
+    from_low = np.empty(count, dtype=np.int64)
+    from_high = np.empty(count, dtype=np.int64)
+    k = 0
+    f = 0
+    while k < key.shape[0]:
+        if k + 1 >= key.shape[0] or key[k + 1] != key[k] or \
+                (k + 2 < key.shape[0] and key[k + 2] == key[k]):
+            return from_low[:f], from_high[:f], k
+        if rows[k] == low[k]:
+            from_low[f], from_high[f] = k, k + 1
+        else:
+            from_low[f], from_high[f] = k + 1, k
+        f += 1
+        k += 2
+    return from_low[:f], from_high[:f], -1

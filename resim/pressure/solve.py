@@ -8,6 +8,7 @@ import numpy as np
 from ..meshless.cloud import Cloud
 from ..meshless.generators import DEFAULT_SMOOTHING_RATIO, cloud_from_points
 from .boundary import parse_dirichlet, parse_flux_boundary
+from .limited import solve_limited
 from .linear_solvers import check_solver_name, solve_linear
 from .nonlinear import check_method, newton, picard
 from .system import PressureSystem
@@ -53,6 +54,11 @@ class FrozenMobilityProblem:
         return self.system.reduced(tensor, self.source)
 
 
+MONOTONE_TOLERANCE = 1e-8
+"""Smallest relative change per Picard step at which the monotone scheme stops (its
+iteration converges linearly; every iterate obeys the maximum principle)."""
+
+
 def solve_pressure(points, mobility, *, dirichlet=None, neumann=None, source=None,
                    scheme="default", smoothing=None, volumes=None, solver="auto",
                    nonlinear="newton", rtol=1e-10, initial=None, return_info=False):
@@ -87,19 +93,28 @@ def _solve(points, mobility, dirichlet, neumann, source, scheme, smoothing, volu
     info = PressureSolveInfo(system.scheme.name, n, system.scheme.nnz,
                              setup_seconds=time.perf_counter() - start,
                              fallback_particles=np.flatnonzero(system.scheme.fallback))
+    alpha = None
     if is_pressure_dependent(mobility):
+        if system.scheme.nonlinear:
+            raise ValueError("scheme 'monotone' takes a mobility that does not depend on the "
+                             "pressure; use scheme 'conservative' for M(p)")
         pressure = _solve_nonlinear(system, mobility, source, nonlinear, solver, rtol, initial, info)
+    elif system.scheme.nonlinear:
+        pressure, alpha = _solve_limited(system, tensor_field(mobility, cloud.points), source,
+                                         solver, rtol, info)
     else:
         tensor = tensor_field(mobility, cloud.points)
         pressure = _solve_linear(system, tensor, source, solver, rtol, info)
     if system.conservative:
-        _balances(system, tensor_field(mobility, cloud.points, pressure), source, pressure, info)
+        _balances(system, tensor_field(mobility, cloud.points, pressure), source, pressure, info,
+                  alpha)
     return pressure, info
 
 
-def _balances(system, tensor, source, pressure, info):
-    """The pair fluxes, the Dirichlet particles' rates and the conservation error of info."""
-    info.fluxes = system.pair_fluxes(tensor, pressure)
+def _balances(system, tensor, source, pressure, info, alpha=None):
+    """The pair fluxes, the Dirichlet particles' rates and the conservation error of info
+    (alpha (F,): the monotone scheme's limiter at the solution)."""
+    info.fluxes = system.pair_fluxes(tensor, pressure, alpha)
     volumes = system.volumes
     outflow = np.asarray(info.fluxes.sum(axis=1)).ravel()
     boundary = system.flux.area_per_volume * volumes * system.flux.flux
@@ -122,6 +137,18 @@ def _solve_linear(system, tensor, source, solver, rtol, info):
     if not system.has_datum:
         info.datum_multiplier = float(unknowns[-1])
     return system.expand(unknowns)
+
+
+def _solve_limited(system, tensor, source, solver, rtol, info):
+    """(pressure (N,), alpha (F,)) of the monotone scheme (:mod:`resim.pressure.limited`)."""
+    start = time.perf_counter()
+    flux_data, tau = system.scheme.flux_parts(tensor)
+    info.assembly_seconds = time.perf_counter() - start
+    pressure, alpha, info.nonlinear = solve_limited(
+        system.scheme, flux_data, tau, system, None, system.full_rhs(source), solver,
+        max(rtol, MONOTONE_TOLERANCE))
+    info.solve_seconds = time.perf_counter() - start - info.assembly_seconds
+    return pressure, alpha
 
 
 def _solve_nonlinear(system, mobility, source, method, solver, rtol, initial, info):

@@ -79,15 +79,22 @@ class PressureSystem:
             data[self.scheme.diagonal_position] += diagonal
         return self.scheme.matrix(data)
 
-    def pair_fluxes(self, tensor, pressure):
+    def pair_fluxes(self, tensor, pressure, alpha=None):
         """Fluxes (N, N) CSR of a conservative scheme at a pressure (N,) [Pa] for the tensor
         (N, d, d): F[I, J] = the outflow from I to J through their face = -F[J, I] [m^d/s];
-        None for a scheme that is not a flux form."""
+        None for a scheme that is not a flux form. alpha (F,): the monotone scheme's limiter
+        (its corrections scaled by alpha)."""
         if not self.conservative:
             return None
         scheme = self.scheme
         faces = scheme.faces
-        outflow = scheme.flux_matrix(scheme.flux_data(tensor)) @ pressure
+        level = pressure - np.median(pressure)    # constants carry no flux: no round-off
+        if alpha is None:
+            outflow = scheme.flux_matrix(scheme.flux_data(tensor)) @ level
+        else:
+            flux_data, tau = scheme.flux_parts(tensor)
+            two_point = tau * (level[faces.left] - level[faces.right])
+            outflow = two_point + alpha * (scheme.flux_matrix(flux_data) @ level - two_point)
         n = self.n_particles
         rows = np.concatenate([faces.left, faces.right])
         columns = np.concatenate([faces.right, faces.left])

@@ -197,13 +197,12 @@ class Schedule:
 class Numerics:
     """Solver settings.
 
-    scheme: a name in resim.meshless.schemes.SCHEMES or "default"; cfl: transport step
-    fraction of the stable step; saturation_change: largest |dSw| between pressure
+    scheme: a linear scheme of resim.meshless.schemes.SCHEMES or "default"; cfl: transport
+    step fraction of the stable step; saturation_change: largest |dSw| between pressure
     updates; pressure_interval [s]: longest time between them (None = no limit);
     linear_solver: a name in resim.pressure.linear_solvers.SOLVERS; min_step, max_step [s];
-    transport: "local-implicit" (default: the few particles that limit the explicit
-    step, next to wells, are updated implicitly) or "explicit" (every particle
-    explicit, under the global CFL limit).
+    transport: "local-implicit" (default: the few particles that limit the explicit step,
+    next to wells, are updated implicitly) or "explicit" (all under the global CFL limit).
     """
 
     scheme: str = "default"
@@ -218,6 +217,10 @@ class Numerics:
     def validate(self, effects, mode, where="numerics"):
         """Ranges and names, then the rules of every effect in ``effects`` (names)."""
         _check_choice(self.scheme, ("default", *SCHEMES), f"{where}.scheme")
+        if self.scheme != "default" and SCHEMES[self.scheme].nonlinear:
+            raise ValueError(f"{where}.scheme: {self.scheme!r} is a nonlinear scheme for "
+                             "resim.solve_pressure and resim verify; a run takes a linear "
+                             "one: 'conservative' (the default) is the flux form it limits")
         _check_choice(self.linear_solver, SOLVERS, f"{where}.linear_solver")
         _check_choice(self.transport, TRANSPORTS, f"{where}.transport")
         for name in effects:

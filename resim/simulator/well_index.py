@@ -10,9 +10,11 @@ K (2x2), the model thickness H, and:
   the five-point scheme: a calibration solve of the actual meshless operator (same
   scheme, smoothing ratio and spacing) with a point source in a lattice and the exact
   radial solution prescribed outside a circle gives the radius at which the radial
-  solution equals the well particle's pressure. For the consistent scheme with c = 1.2
-  on a square lattice r_e = 0.0793 dx (isotropic); it grows with anisotropy, which the
-  calibration captures because it is run with the well's own K.
+  solution equals the well particle's pressure. For the default (conservative) scheme on
+  a square lattice r_e = 0.1985 dx with isotropic K: Peaceman's value, as it must be, since
+  on a lattice with isotropic K its face fluxes are the five-point scheme's; 0.262 dx for
+  a 10:1 anisotropy along the axes and 0.455 dx at 45 degrees. The consistent scheme with
+  c = 1.2 gives 0.0793 dx. The calibration is run with the well's own K and scheme.
 """
 
 import math

@@ -42,10 +42,13 @@ def operator_scale(matrix, pressure):
 
 
 def test_registry():
-    assert set(SCHEMES) == {"scalar", "split", "tensor", "consistent", "conservative"}
+    assert set(SCHEMES) == {"scalar", "split", "tensor", "consistent", "conservative",
+                            "monotone"}
     assert DEFAULT_SCHEME == "conservative"
     assert scheme_class("default") is SCHEMES["conservative"]
-    assert [name for name, cls in SCHEMES.items() if cls.conservative] == ["conservative"]
+    assert [name for name, cls in SCHEMES.items() if cls.conservative] == ["conservative",
+                                                                            "monotone"]
+    assert [name for name, cls in SCHEMES.items() if cls.nonlinear] == ["monotone"]
     for name, cls in SCHEMES.items():
         assert cls.name == name
     with pytest.raises(ValueError, match=r"unknown scheme 'mpfa'; valid schemes: .*consistent"):

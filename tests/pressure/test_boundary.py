@@ -207,7 +207,7 @@ def test_all_neumann_no_flow_problem_gives_the_zero_mean_solution(scheme, minimu
     assert errors[-1] < 0.08  # measured 0.0015 (consistent) to 0.054 (tensor)
 
 
-@pytest.mark.parametrize("scheme", list(SCHEMES))
+@pytest.mark.parametrize("scheme", [name for name, cls in SCHEMES.items() if not cls.nonlinear])
 def test_all_neumann_unbalanced_source_is_rejected(scheme):
     cloud = lattice([0, 0], [1, 1], 0.1)
     walls = cloud.boundary_mask

@@ -8,15 +8,17 @@ name              discretisation                                 stencil
 ``tensor``        eqs. (31)-(32) on the full tensor              two rings
 ``consistent``    moment-corrected transmissibilities (resim)    one ring
 ``conservative``  flux form on the virtual (Voronoi) faces       faces of faces
+``monotone``      conservative, corrections limited (nonlinear)  faces of faces
 ================  =============================================  ==============
 """
 
 from .conservative import ConservativeScheme
 from .consistent import ConsistentScheme
+from .monotone import MonotoneScheme
 from .paper import ScalarScheme, SplitScheme, TensorScheme
 
 SCHEMES = {cls.name: cls for cls in (ScalarScheme, SplitScheme, TensorScheme, ConsistentScheme,
-                                     ConservativeScheme)}
+                                     ConservativeScheme, MonotoneScheme)}
 DEFAULT_SCHEME = "conservative"
 
 

@@ -27,6 +27,8 @@ class Scheme:
     stencil = "one-ring"
     isotropic_only = False
     amg_friendly = True
+    nonlinear = False
+    """True for a scheme whose equations depend on the pressure (the monotone limiter)."""
     """False where AMG-preconditioned GMRES does not converge: ``auto`` then solves by LU."""
     conservative = False
     """True for a flux form: one flux per pair of cells, F_IJ = -F_JI."""

@@ -34,6 +34,7 @@ from ..faces import virtual_faces
 from ..small_linalg import symmetric_inverse_small
 from ..reconstruction import face_stencils, gradient_coefficients, tensor_gradients
 from .base import Scheme
+from .face_patterns import diagonal_positions, flux_pattern, system_pattern
 from .pair_means import SMOOTH_CONTRAST, normalised_inverses, pair_contrast, tensor_pair_mean
 
 
@@ -73,11 +74,11 @@ class ConservativeScheme(Scheme):
                              "cells whatever the support, so no smoothing ratio helps: move or "
                              "add particles so that every cell has neighbours in "
                              f"{cloud.dimension} directions")
-        self.flux_indptr, self.flux_indices = _flux_pattern(
+        self.flux_indptr, self.flux_indices = flux_pattern(
             self.faces.left, self.faces.right, offsets, neighbours)
-        self.indptr, self.indices, self.left_position, self.right_position = _system_pattern(
+        self.indptr, self.indices, self.left_position, self.right_position = system_pattern(
             n, self.faces.left, self.faces.right, self.flux_indptr, self.flux_indices)
-        self.diagonal_position = _diagonal_positions(self.indptr, self.indices)
+        self.diagonal_position = diagonal_positions(self.indptr, self.indices)
         self.fallback = np.zeros(n, bool)
         self._jump_cache = None
 
@@ -106,6 +107,11 @@ class ConservativeScheme(Scheme):
         gradients: a run passes its rock permeability, so that a mobility front, which moves
         every step, never switches the stencils (the operator stays a smooth function of the
         saturation)."""
+        return self.flux_parts(tensor, material)[0]
+
+    def flux_parts(self, tensor, material=None):
+        """(flux data (nnz_F,) of :meth:`flux_data`, tau (F,)): with the two-point coefficient
+        of every face, so that F = tau (p_a - p_b) + (the gradient correction)."""
         tensor = np.ascontiguousarray(tensor, dtype=float)
         jumps = self._jumps(tensor if material is None else material)
         offsets, neighbours, _ = self.stencil
@@ -113,11 +119,12 @@ class ConservativeScheme(Scheme):
         gradient = tensor_gradients(offsets, neighbours, self._coefficients, tensor)
         faces = self.faces
         data = np.zeros(self.flux_indices.size)
+        tau = np.empty(faces.n_faces)
         _fill_fluxes(self.cloud.points, faces.left, faces.right, faces.area, faces.centroid,
                      tensor, scales, inverses, self.cloud.interface, gradient, jumps.smooth,
                      jumps.side_weights, offsets, neighbours, jumps.coefficients,
-                     self.flux_indptr, self.flux_indices, data)
-        return data
+                     self.flux_indptr, self.flux_indices, data, tau)
+        return data, tau
 
     def _jumps(self, material):
         """:class:`_Jumps` of a material field (N, d, d), kept for the last array seen."""
@@ -196,8 +203,9 @@ def _smooth_particles(offsets, neighbours, tensor, scales, inverses, interface):
 @numba.njit(cache=True)
 def _fill_fluxes(points, left, right, area, centroid, tensor, scales, inverses, interface,
                  gradient, smooth, side_weights, offsets, neighbours, coefficients, indptr,
-                 indices, data):
-    """Write every face's outflow coefficients into its row of the flux matrix."""
+                 indices, data, tau_out):
+    """Write every face's outflow coefficients into its row of the flux matrix, and its
+    two-point coefficient into ``tau_out``."""
     d = points.shape[1]
     pair = np.empty((d, d))
     shift = np.empty((d, d))
@@ -221,6 +229,7 @@ def _fill_fluxes(points, left, right, area, centroid, tensor, scales, inverses, 
         for u in range(d):
             tau += t[u] * area[f, u]
         tau /= normal_distance
+        tau_out[f] = tau
         for u in range(d):
             perp[u] = t[u] - tau * r[u]
         start, stop = indptr[f], indptr[f + 1]
@@ -328,69 +337,3 @@ def _face_contrast(tensor, scales, inverses, i, pair, pair_inverse):
             forward += inverses[i, u, v] * pair[v, u]
             backward += pair_inverse[u, v] * tensor[i, v, u]
     return max(forward / scales[i], backward) / d
-
-
-@numba.njit(cache=True)
-def _flux_pattern(left, right, offsets, neighbours):
-    """CSR (indptr (F+1,), indices) of every face's columns: a, b and their face neighbours."""
-    nf = left.shape[0]
-    counts = np.zeros(nf + 1, dtype=np.int64)
-    for f in range(nf):
-        counts[f + 1] = 2 + (offsets[left[f] + 1] - offsets[left[f]]) + \
-            (offsets[right[f] + 1] - offsets[right[f]])
-    upper = np.cumsum(counts)
-    columns = np.empty(upper[-1], dtype=np.int64)
-    indptr = np.zeros(nf + 1, dtype=np.int64)
-    kept = 0
-    for f in range(nf):
-        start = upper[f]
-        m = 0
-        columns[start + m] = left[f]
-        m += 1
-        columns[start + m] = right[f]
-        m += 1
-        for owner in (left[f], right[f]):
-            for slot in range(offsets[owner], offsets[owner + 1]):
-                columns[start + m] = neighbours[slot]
-                m += 1
-        unique = np.unique(columns[start:start + m])
-        columns[kept:kept + unique.shape[0]] = unique
-        kept += unique.shape[0]
-        indptr[f + 1] = kept
-    return indptr, columns[:kept].copy()
-
-
-def _system_pattern(n, left, right, flux_indptr, flux_indices):
-    """The system matrix pattern (rows: the columns of every face of the particle) and the
-    positions in it of every flux-matrix entry for the face's left and right rows."""
-    rows = np.repeat(np.arange(left.size), np.diff(flux_indptr))
-    incidence = sp.csr_matrix((np.ones(2 * left.size), (np.concatenate([left, right]),
-                                                        np.tile(np.arange(left.size), 2))),
-                              shape=(n, left.size))
-    flux = sp.csr_matrix((np.ones(flux_indices.size), flux_indices, flux_indptr),
-                         shape=(left.size, n))
-    system = (incidence @ flux + sp.identity(n, format="csr")).tocsr()
-    system.sort_indices()
-    indptr, indices = system.indptr.astype(np.int64), system.indices.astype(np.int64)
-    left_position = _positions(indptr, indices, left[rows], flux_indices)
-    right_position = _positions(indptr, indices, right[rows], flux_indices)
-    return indptr, indices, left_position, right_position
-
-
-@numba.njit(cache=True)
-def _positions(indptr, indices, rows, columns):
-    """(K,) positions in the CSR pattern of the entries (rows[k], columns[k])."""
-    out = np.empty(rows.shape[0], dtype=np.int64)
-    for k in range(rows.shape[0]):
-        start, stop = indptr[rows[k]], indptr[rows[k] + 1]
-        out[k] = start + np.searchsorted(indices[start:stop], columns[k])
-    return out
-
-
-@numba.njit(cache=True)
-def _diagonal_positions(indptr, indices):
-    n = indptr.shape[0] - 1
-    out = np.empty(n, dtype=np.int64)
-    for i in range(n):
-        out[i] = indptr[i] + np.searchsorted(indices[indptr[i]:indptr[i + 1]], i)
-    return out

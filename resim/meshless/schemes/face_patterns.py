@@ -1,0 +1,117 @@
+"""Sparsity patterns of the face-flux forms: the flux matrix (faces x particles) and the
+system matrix, with the positions of every flux entry in the system's rows."""
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def flux_pattern(left, right, offsets, neighbours):
+    """CSR (indptr (F+1,), indices) of every face's columns, ascending: a, b and their face
+    neighbours (each particle's neighbours are ascending; the two lists are merged)."""
+    nf = left.shape[0]
+    indptr = np.zeros(nf + 1, dtype=np.int64)
+    total = 0
+    for f in range(nf):
+        total += 2 + (offsets[left[f] + 1] - offsets[left[f]]) + \
+            (offsets[right[f] + 1] - offsets[right[f]])
+    columns = np.empty(total, dtype=np.int64)
+    kept = 0
+    for f in range(nf):
+        a, b = left[f], right[f]
+        i, i_end = offsets[a], offsets[a + 1]
+        j, j_end = offsets[b], offsets[b + 1]
+        last = -1
+        extra_a, extra_b = True, True        # a and b themselves, in order
+        while True:
+            best = -1
+            if i < i_end:
+                best = neighbours[i]
+            if j < j_end and (best < 0 or neighbours[j] < best):
+                best = neighbours[j]
+            if extra_a and (best < 0 or a < best):
+                best = a
+            if extra_b and (best < 0 or b < best):
+                best = b
+            if best < 0:
+                break
+            if best != last:
+                columns[kept] = best
+                kept += 1
+                last = best
+            if i < i_end and neighbours[i] == best:
+                i += 1
+            if j < j_end and neighbours[j] == best:
+                j += 1
+            if extra_a and a == best:
+                extra_a = False
+            if extra_b and b == best:
+                extra_b = False
+        indptr[f + 1] = kept
+    return indptr, columns[:kept].copy()
+
+
+def system_pattern(n, left, right, flux_indptr, flux_indices):
+    """The system matrix pattern (indptr (N+1,), indices; row I: the columns of every face of
+    I, and I) and the positions in it of every flux-matrix entry for the face's left and
+    right rows (nnz_F,) each."""
+    order = np.argsort(np.concatenate([left, right]), kind="stable")
+    faces_of = np.concatenate([np.arange(left.size), np.arange(left.size)])[order]
+    starts = np.searchsorted(np.concatenate([left, right])[order], np.arange(n + 1))
+    return _system_pattern(n, left, starts.astype(np.int64), faces_of.astype(np.int64),
+                           flux_indptr, flux_indices)
+
+
+@numba.njit(cache=True)
+def _system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices):
+    seen = -np.ones(n, dtype=np.int64)
+    position = np.zeros(n, dtype=np.int64)
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):                          # pass 1: row lengths
+        seen[i] = i
+        count = 1
+        for slot in range(starts[i], starts[i + 1]):
+            f = faces_of[slot]
+            for k in range(flux_indptr[f], flux_indptr[f + 1]):
+                column = flux_indices[k]
+                if seen[column] != i:
+                    seen[column] = i
+                    count += 1
+        counts[i + 1] = count
+    indptr = np.cumsum(counts)
+    indices = np.empty(indptr[-1], dtype=np.int64)
+    left_position = np.empty(flux_indices.shape[0], dtype=np.int64)
+    right_position = np.empty(flux_indices.shape[0], dtype=np.int64)
+    seen[:] = -1
+    for i in range(n):                          # pass 2: sorted rows, then positions
+        m = indptr[i]
+        seen[i] = i
+        indices[m] = i
+        m += 1
+        for slot in range(starts[i], starts[i + 1]):
+            f = faces_of[slot]
+            for k in range(flux_indptr[f], flux_indptr[f + 1]):
+                column = flux_indices[k]
+                if seen[column] != i:
+                    seen[column] = i
+                    indices[m] = column
+                    m += 1
+        row = np.sort(indices[indptr[i]:indptr[i + 1]])
+        indices[indptr[i]:indptr[i + 1]] = row
+        for q in range(row.shape[0]):
+            position[row[q]] = indptr[i] + q
+        for slot in range(starts[i], starts[i + 1]):
+            f = faces_of[slot]
+            target = left_position if left[f] == i else right_position
+            for k in range(flux_indptr[f], flux_indptr[f + 1]):
+                target[k] = position[flux_indices[k]]
+    return indptr, indices, left_position, right_position
+
+
+@numba.njit(cache=True)
+def diagonal_positions(indptr, indices):
+    n = indptr.shape[0] - 1
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        out[i] = indptr[i] + np.searchsorted(indices[indptr[i]:indptr[i + 1]], i)
+    return out
