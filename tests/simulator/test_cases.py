@@ -70,6 +70,11 @@ def test_shipped_case_runs_a_few_steps(path):
     assert saturation.min() >= low - 1e-10 and saturation.max() <= high + 1e-10
     assert np.all(np.isfinite(dataset["pressure"].values))
     assert np.abs(dataset["water_volume_balance_relative"].values).max() <= 1e-8
+    # the well rates are the flux form's own: only the solve's round-off is left for the
+    # wells to take (measured <= 3.2e-12 on the full shipped cases)
+    assert dataset.attrs["conservation"].startswith("flux form")
+    assert summary.conservation_error <= 1e-10
+    assert dataset["conservation_error"].values[-1] == summary.conservation_error
     if case.schedule.end_pvi is not None:
         assert float(dataset["pvi"].values[-1]) == pytest.approx(case.schedule.end_pvi, rel=1e-10)
     injects = any(w.is_injector for w in case.wells) or any(b.type == "rate" for b in case.boundary)
@@ -171,3 +176,17 @@ def test_homogeneous_five_spot_producers_are_symmetric():
     # measured: 2.9e-15 and 5.9e-15
     assert np.abs(saturation - saturation[mirror]).max() <= 1e-8
     assert np.abs(saturation - saturation[transpose]).max() <= 1e-8
+
+
+def test_a_kernel_scheme_still_runs_with_recovered_fluxes():
+    """scheme = "consistent" (not a flux form): fluxes recovered, the wells absorb the
+    operator's imbalance, and the run says so."""
+    case = shrunk(CASES_DIR / "quarter_five_spot.toml")
+    case.numerics.scheme = "consistent"
+    dataset, summary = resim.run(case, return_summary=True)
+    assert dataset.attrs["scheme"] == "consistent"
+    assert dataset.attrs["conservation"].startswith("not a flux form")
+    assert np.abs(dataset["water_volume_balance_relative"].values).max() <= 1e-12
+    # measured 0.137 on this 40 m lattice (15 x 15): far above the flux form's round-off
+    assert 1e-3 < summary.conservation_error < 0.3
+    assert "largest volume correction" in summary.text()

@@ -154,13 +154,11 @@ class ConservativeScheme(Scheme):
     def divergence(self, flux_data, face_weights=None):
         """Values (nnz,) of the system matrix: each particle's outflows over its volume; every
         face's row times ``face_weights`` (F,) if given (phase mobilities)."""
-        values = flux_data if face_weights is None else \
-            flux_data * np.repeat(face_weights, np.diff(self.flux_indptr))
-        rows = np.repeat(np.arange(self.faces.n_faces), np.diff(self.flux_indptr))
-        nnz = self.indices.size
-        data = np.bincount(self.left_position, values / self.volumes[self.faces.left[rows]], nnz)
-        data -= np.bincount(self.right_position, values / self.volumes[self.faces.right[rows]],
-                            nnz)
+        weights = np.ones(self.faces.n_faces) if face_weights is None else \
+            np.ascontiguousarray(face_weights, dtype=float)
+        data = np.zeros(self.indices.size)
+        _divergence(self.flux_indptr, flux_data, weights, self.faces.left, self.faces.right,
+                    self.volumes, self.left_position, self.right_position, data)
         return data
 
     def fill(self, tensor, boundary):
@@ -168,6 +166,19 @@ class ConservativeScheme(Scheme):
 
     def uses_gradient_boundary_rows(self):
         return False
+
+
+@numba.njit(cache=True)
+def _divergence(indptr, values, weights, left, right, volumes, left_position, right_position,
+                data):
+    """Add every face row (times its weight) to its left particle's row over V_left and take
+    it from its right particle's over V_right."""
+    for f in range(left.shape[0]):
+        to_left = weights[f] / volumes[left[f]]
+        to_right = weights[f] / volumes[right[f]]
+        for k in range(indptr[f], indptr[f + 1]):
+            data[left_position[k]] += values[k] * to_left
+            data[right_position[k]] -= values[k] * to_right
 
 
 @numba.njit(cache=True)
