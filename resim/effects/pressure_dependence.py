@@ -25,7 +25,7 @@ class PressureDependenceParameters:
     reference_pressure: float
     permeability_coefficient: float = 0.0
     viscosity_coefficient: float = 0.0
-    method: str = "newton"
+    method: str = "picard"
 
     @property
     def mobility_coefficient(self):
@@ -50,7 +50,7 @@ class PressureDependence(Effect):
                         upper=1e-4),
               Parameter("viscosity_coefficient", "inverse pressure", 0.0, lower=-1e-4,
                         upper=1e-4),
-              Parameter("method", kind="choice", choices=("newton", "picard"), default="newton"))
+              Parameter("method", kind="choice", choices=("newton", "picard"), default="picard"))
     Parameters = PressureDependenceParameters
 
     def __init__(self, parameters, context):

@@ -27,7 +27,7 @@ import scipy.sparse as sp
 from .linear_solvers import solve_linear
 
 MAX_ITERATIONS = 400
-STALL_WINDOW = 10
+STALL_WINDOW = 3
 MIN_RELAXATION = 0.125
 
 
@@ -95,13 +95,15 @@ def solve_limited(scheme, flux_data, tau, system, extra_diagonal, rhs_full, solv
 
 
 def _relaxation(history, relaxation, since):
-    """(relaxation, iteration it was last set): halved (down to MIN_RELAXATION) when the
-    STALL_WINDOW changes since it was last set did not fall by 1 %: the choice of each
-    particle's extreme neighbour is discrete, and an undamped iteration can cycle."""
-    k = len(history) - 1
-    if k - since >= STALL_WINDOW and history[k] > 0.99 * history[k - STALL_WINDOW] and \
-            relaxation > MIN_RELAXATION:
-        return 0.5 * relaxation, k
+    """(relaxation, iterations it has held): halved (down to MIN_RELAXATION) when a step
+    moved the pressure more than the one before, raised by half (up to 1) after
+    STALL_WINDOW steps that each moved it less: the choice of each particle's extreme
+    neighbour is discrete, and an undamped iteration can cycle."""
+    if len(history) >= 2 and history[-1] > history[-2]:
+        return max(0.5 * relaxation, MIN_RELAXATION), 0
+    since += 1
+    if since >= STALL_WINDOW and relaxation < 1.0:
+        return min(1.5 * relaxation, 1.0), 0
     return relaxation, since
 
 

@@ -20,10 +20,11 @@ from .well_controls import switch_controls
 from .wells import well_rates, well_terms
 
 MAX_CONTROL_ITERATIONS = 20
-NONLINEAR_TOLERANCE = 1e-11
+NONLINEAR_TOLERANCE = 1e-10
 """Relative residual of the Newton / Picard pressure iterations: the well rates of a flux
-form are the operator's, so this residual is the run's conservation error (1e-9 left
-3e-10 of the throughput on stress_sensitive, 1e-11 leaves 3e-12 for 20 % more iterations)."""
+form are the operator's, so this residual sets the run's conservation error (Picard on
+stress_sensitive: 1e-9 left 3e-10 of the throughput, 1e-10 leaves 2.3e-11 for 10 % more
+iterations)."""
 
 
 @dataclass

@@ -17,10 +17,13 @@ module                 contents
 ``work_precision``     error against wall time per scheme, c and disorder
 ``hard_cases``         a. rotated anisotropy, b. high contrast, c. distorted, d. degenerate
 ``nonlinear_case``     e. pressure-dependent mobility, Picard against Newton
+``monotonicity``       f. maximum principle: anisotropy 1000:1 at several angles
+``conservation``       particle balances and the global rate balance of one solve
 =====================  ==================================================================
 
-Presentation: ``tables`` (Markdown / CSV), ``report_tables`` (results -> tables), ``plots``
-(PNG), ``report`` (README.md) and ``runner`` (``resim verify``: run, write, print).
+Presentation: ``tables`` (Markdown / CSV), ``report_tables``, ``report_conservation`` and
+``report_summary`` (results -> tables), ``plots`` (PNG), ``report`` (README.md) and
+``runner`` (``resim verify``: run, write, print).
 """
 
 from .runner import VerifyConfig, run_verify

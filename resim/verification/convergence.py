@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .conservation import outcome_conservation
 from .problems import (DISTRIBUTIONS, SEED_BASE, box_cloud, inclusion_problem, level_spacing,
                        smooth_problem)
 from .solving import problem_error, solve
@@ -57,7 +58,8 @@ class ConvergenceCase:
 
 @dataclass
 class LevelResult:
-    """Error (eq. 40) at one level; NaN with a message if the solve was refused or skipped."""
+    """Error (eq. 40) at one level; NaN with a message if the solve was refused or skipped;
+    the solve's conservation (:mod:`resim.verification.conservation`)."""
 
     level: int
     spacing: float
@@ -65,6 +67,8 @@ class LevelResult:
     error: float
     seconds: float
     message: str = ""
+    particle_balance: float = float("nan")
+    rate_imbalance: float = float("nan")
 
 
 @dataclass
@@ -113,8 +117,10 @@ def run_level(cloud, case, level, config):
     problem = build_problem(cloud, case, config.kappa)
     start = time.perf_counter()
     outcome = solve(problem, case.scheme, solver=config.solver)
+    seconds = time.perf_counter() - start
+    balance = outcome_conservation(problem, outcome)
     return LevelResult(level, cloud.spacing, cloud.n_particles, problem_error(problem, outcome),
-                       time.perf_counter() - start, outcome.message)
+                       seconds, outcome.message, balance.particle, balance.imbalance)
 
 
 def run_convergence(config, progress=None):

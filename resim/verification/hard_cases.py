@@ -4,14 +4,16 @@ a. :func:`rotated_anisotropy`: strong rotated anisotropy, discrete maximum princ
 b. :func:`high_contrast_inclusion`: the inclusion solution with contrast 1e-4 and 1e4;
 c. :func:`distorted_clouds`: jitter 0.4 and a smoothly distorted lattice;
 d. :func:`degenerate_neighbourhoods`: an isolated particle, a collinear neighbourhood.
-The pressure-dependent mobility case (e) is :mod:`resim.verification.nonlinear_case`.
+The pressure-dependent mobility case (e) is :mod:`resim.verification.nonlinear_case`, the
+maximum principle under strong anisotropy (f) :mod:`resim.verification.monotonicity`.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..meshless.generators import cloud_from_points, distorted_lattice, lattice, perturbed_lattice
+from .conservation import outcome_conservation
 from .convergence import TENSORS, fit_rate, schemes_for
 from .manufactured import rotated_tensor
 from .problems import (BOX_LENGTH, SEED_BASE, Problem, box_cloud, inclusion_problem,
@@ -29,7 +31,9 @@ CONTRASTS = (1e-4, 1e4)
 
 @dataclass
 class AnisotropyRow:
-    """Interior pressure range of one scheme on one unit-square cloud (NaN if refused)."""
+    """Interior pressure range of one scheme on one unit-square cloud (NaN if refused), its
+    conservation (:mod:`resim.verification.conservation`) and the monotone scheme's Picard
+    iterations (None for a linear scheme)."""
 
     cloud: str
     n_particles: int
@@ -37,6 +41,9 @@ class AnisotropyRow:
     minimum: float
     maximum: float
     message: str = ""
+    particle_balance: float = float("nan")
+    rate_imbalance: float = float("nan")
+    iterations: int = None
 
     @property
     def bounded(self):
@@ -81,8 +88,17 @@ def rotated_anisotropy(schemes, smoothing_ratio, intervals=(32, 64), jitter=0.2)
             low, high = ((float(outcome.pressure[interior].min()),
                           float(outcome.pressure[interior].max())) if outcome.ok
                          else (float("nan"), float("nan")))
-            rows.append(AnisotropyRow(name, cloud.n_particles, scheme, low, high, outcome.message))
+            balance = outcome_conservation(problem, outcome)
+            rows.append(AnisotropyRow(name, cloud.n_particles, scheme, low, high, outcome.message,
+                                      balance.particle, balance.imbalance,
+                                      picard_iterations(outcome)))
     return rows
+
+
+def picard_iterations(outcome):
+    """Picard iterations of a monotone solve (None for a linear scheme or a refusal)."""
+    limited = outcome.info.nonlinear if outcome.ok else None
+    return limited.iterations if hasattr(limited, "limited_faces") else None
 
 
 # --- b. high-contrast inclusion ----------------------------------------------------------
@@ -102,6 +118,9 @@ class ContrastRow:
     exact_minimum: float
     exact_maximum: float
     message: str = ""
+    particle_balance: float = float("nan")
+    rate_imbalance: float = float("nan")
+    iterations: int = None
 
 
 def contrast_row(problem, scheme, kappa, level):
@@ -111,9 +130,11 @@ def contrast_row(problem, scheme, kappa, level):
     norm = float(np.sqrt(np.sum(problem.cloud.volumes * problem.exact**2)))
     low, high = ((float(outcome.pressure.min()), float(outcome.pressure.max())) if outcome.ok
                  else (float("nan"), float("nan")))
+    balance = outcome_conservation(problem, outcome)
     return ContrastRow(kappa, level, problem.cloud.n_particles, scheme, error, error / norm,
                        low, high, float(problem.exact.min()), float(problem.exact.max()),
-                       outcome.message)
+                       outcome.message, balance.particle, balance.imbalance,
+                       picard_iterations(outcome))
 
 
 def high_contrast_inclusion(schemes, smoothing_ratio, levels=(0, 1, 2), contrasts=CONTRASTS):
@@ -148,6 +169,8 @@ class DistortedRow:
     spacings: list
     errors: list
     messages: list
+    imbalances: list = field(default_factory=list)
+    """Rate imbalance per level (:mod:`resim.verification.conservation`)."""
 
     @property
     def fit(self):
@@ -171,6 +194,7 @@ def distorted_clouds(schemes, smoothing_ratio, levels=(0, 1, 2)):
                 row.spacings.append(cloud.spacing)
                 row.errors.append(problem_error(problem, outcome))
                 row.messages.append(outcome.message)
+                row.imbalances.append(outcome_conservation(problem, outcome).imbalance)
     return list(rows.values())
 
 

@@ -165,3 +165,29 @@ def rotated_tensor(angle_degrees, principal):
     angle = np.deg2rad(angle_degrees)
     rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
     return rotation @ np.diag(principal) @ rotation.T
+
+
+@dataclass(frozen=True)
+class PeakSolution:
+    """p = sin(pi x / L) sin(pi y / L): zero on the box boundary, an interior maximum 1 at the
+    centre (where a limiter has to act), L the box length [m]."""
+
+    length: float
+
+    @property
+    def description(self):
+        return f"p = sin(pi x/L) sin(pi y/L), L = {self.length:g} m"
+
+    def pressure(self, points):
+        """(N,) p."""
+        a = np.pi / self.length
+        return np.sin(a * points[:, 0]) * np.sin(a * points[:, 1])
+
+    def hessian(self, points):
+        """(N, 2, 2) Hess p."""
+        a = np.pi / self.length
+        x, y = points[:, 0], points[:, 1]
+        value = np.sin(a * x) * np.sin(a * y)
+        mixed = a * a * np.cos(a * x) * np.cos(a * y)
+        return np.stack([np.stack([-a * a * value, mixed], axis=-1),
+                         np.stack([mixed, -a * a * value], axis=-1)], axis=-2)

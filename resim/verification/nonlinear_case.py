@@ -12,6 +12,7 @@ import numpy as np
 
 from ..meshless.generators import lattice
 from ..pressure.solve import solve_pressure
+from .conservation import conservation
 
 NONLINEAR_SPACING = 1.0 / 20
 """Lattice spacing of case e on the unit square [m]."""
@@ -42,6 +43,8 @@ class NonlinearRow:
     max_error: float
     max_difference: float = float("nan")
     message: str = ""
+    particle_balance: float = float("nan")
+    rate_imbalance: float = float("nan")
 
 
 def kirchhoff_solution(potential, x, iterations=80):
@@ -67,7 +70,7 @@ def nonlinear_conditions(cloud):
 def iteration_row(name, scheme, method, info, pressure, exact, message=""):
     """:class:`NonlinearRow` from a NonlinearInfo (or None) and a pressure (or None)."""
     if info is None:
-        return NonlinearRow(name, scheme, method, False, 0, float("nan"), None, None, None,
+        return NonlinearRow(name, scheme, method, None, None, float("nan"), None, None, None,
                             float("nan"), message=message)
     steps = np.asarray(info.step_lengths, dtype=float)
     error = float(np.abs(pressure - exact).max()) if pressure is not None else float("nan")
@@ -94,7 +97,11 @@ def run_method(cloud, name, scheme, method):
         history = getattr(error, "info", None)
         return iteration_row(name, scheme, method, history, None, exact,
                              f"{type(error).__name__}: {error}"), None
-    return iteration_row(name, scheme, method, info.nonlinear, pressure, exact), pressure
+    row = iteration_row(name, scheme, method, info.nonlinear, pressure, exact)
+    balance = conservation(cloud, scheme, mobility(cloud.points, pressure), np.zeros(len(pressure)),
+                           dirichlet[0], neumann, pressure, info)
+    row.particle_balance, row.rate_imbalance = balance.particle, balance.imbalance
+    return row, pressure
 
 
 def nonlinear_mobility(schemes, smoothing_ratio, mobilities=tuple(MOBILITIES)):

@@ -43,10 +43,20 @@ class OperatorCheck:
 
 
 def discrete_operator(cloud, scheme, tensor, pressure):
-    """(-(S p) (N,), max_I sum_J |S_IJ p_J|) for mobility ``tensor`` (N, 2, 2), pressure (N,)."""
-    matrix = PressureSystem(cloud, scheme).full_matrix(tensor)
+    """(-(S p) (N,), max_I sum_J |S_IJ p_J|) for mobility ``tensor`` (N, 2, 2), pressure (N,).
+
+    The monotone scheme is nonlinear: its operator is -(sum_J F_IJ) / V_I with the face
+    fluxes limited at p as in a solve with the box boundary prescribed (S is its unlimited,
+    conservative matrix, which gives the round-off scale)."""
+    system = PressureSystem(cloud, scheme)
+    matrix = system.full_matrix(tensor)
     terms = abs(matrix) @ np.abs(pressure)
-    return -(matrix @ pressure), float(terms.max())
+    if not system.scheme.nonlinear:
+        return -(matrix @ pressure), float(terms.max())
+    flux_data, tau = system.scheme.flux_parts(tensor)
+    alpha, _ = system.scheme.limited_weights(flux_data, tau, pressure, cloud.boundary_mask)
+    outflow = np.asarray(system.pair_fluxes(tensor, pressure, alpha).sum(axis=1)).ravel()
+    return -outflow / system.volumes, float(terms.max())
 
 
 def operator_check(field_name, field, solution, cloud_name, cloud, scheme):

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..meshless.generators import inclusion_lattice, lattice, perturbed_lattice
-from .manufactured import InclusionSolution, SmoothSolution, constant_tensor_source
+from .manufactured import (InclusionSolution, PeakSolution, SmoothSolution,
+                           constant_tensor_source)
 
 BOX_LENGTH = 4.9
 """Side of the square domain [m]."""
@@ -51,7 +52,8 @@ class Problem:
     """A Dirichlet problem with known solution on a cloud.
 
     mobility (N, 2, 2) [m**2/(Pa s)]; exact (N,) [Pa]; source (N,) [1/s]; dirichlet (N,)
-    bool: the particles whose pressure is prescribed (to the exact value).
+    bool: the particles whose pressure is prescribed (to the exact value); neumann: the
+    ``neumann=(mask, normals, flux)`` argument of :func:`resim.solve_pressure` or None.
     """
 
     cloud: object
@@ -59,6 +61,7 @@ class Problem:
     exact: np.ndarray
     source: np.ndarray
     dirichlet: np.ndarray
+    neumann: tuple = None
 
     @property
     def dirichlet_condition(self):
@@ -69,6 +72,16 @@ class Problem:
 def smooth_problem(cloud, tensor, length=BOX_LENGTH):
     """Constant tensor (2, 2), the smooth manufactured solution, Dirichlet on the box boundary."""
     solution = SmoothSolution(length)
+    points = cloud.points
+    mobility = np.broadcast_to(np.asarray(tensor, dtype=float), (cloud.n_particles, 2, 2))
+    return Problem(cloud, np.ascontiguousarray(mobility), solution.pressure(points),
+                   constant_tensor_source(tensor, solution.hessian(points)), cloud.boundary_mask)
+
+
+def peak_problem(cloud, tensor, length=BOX_LENGTH):
+    """Constant tensor (2, 2), the interior-maximum solution :class:`PeakSolution`, Dirichlet
+    on the box boundary."""
+    solution = PeakSolution(length)
     points = cloud.points
     mobility = np.broadcast_to(np.asarray(tensor, dtype=float), (cloud.n_particles, 2, 2))
     return Problem(cloud, np.ascontiguousarray(mobility), solution.pressure(points),

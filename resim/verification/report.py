@@ -18,6 +18,9 @@ def run_facts(config, total_seconds):
         f"- refinement levels k = {list(config.levels)} (spacing 0.245 m / 2^k); "
         f"smoothing ratio c = h/dx = {config.smoothing_ratio:g} (work-precision: "
         f"{list(config.work_smoothing_ratios)}); schemes {list(config.schemes)}",
+        f"- maximum principle (case f): {config.monotone_intervals + 1}^2 clouds, angles "
+        f"{list(config.monotone_angles)} deg; anisotropic work-precision levels "
+        f"{list(config.work_anisotropic_levels)}",
         f"- total wall time {total_seconds:.1f} s",
     ]
 

@@ -15,16 +15,37 @@ from .problems import (BASE_SPACING, BOX_LENGTH, INCLUSION_CENTRE, INCLUSION_RAD
                        level_spacing)
 from .solving import MAX_DIRECT_PARTICLES, SOLVER_OVERRIDES
 from .tables import Table
-from .work_precision import WORK_TENSOR, seconds_per_digit
+from .work_precision import ANISOTROPIC_TENSOR, WORK_TENSOR, seconds_per_digit
 
-REFUSED = "n/a (isotropic only)"
+REFUSED = "refused: isotropic mobility only"
+
+CONSERVATION_NOTE = (
+    "particle balance: the flux forms' largest |sum_J F_IJ + B_I - V_I g_I| over the free "
+    "particles, relative ('-': not a flux form, no pair fluxes); rate imbalance: |sum V g - "
+    "sum of the prescribed-pressure particles' rates - boundary outflow| over the throughput, "
+    "the rates from the pair fluxes (flux forms) or from the particles' own rows (the others: "
+    "the rate their operator creates); see resim.verification.conservation.")
 
 
-def _refusal(message):
-    """Short text for a refused case."""
+def refusal_text(message):
+    """Short text of a case a scheme did not solve: 'refused: reason' (ValueError: the scheme
+    does not take the case), 'failed: reason' (another error: a solver that did not converge,
+    a singular LU) or the skip reason; "" for a solved case."""
+    if not message:
+        return ""
     if "isotropic mobility" in message:
         return REFUSED
+    kind, _, rest = message.partition(": ")
+    if kind == "ValueError":
+        message = f"refused: {rest}"
+    elif kind.endswith("Error") and " " not in kind:
+        message = f"failed: {kind}: {rest}"
+    elif not message.startswith(("skipped", "refused", "failed")):
+        message = f"refused: {message}"
     return message if len(message) <= 160 else message[:157] + "..."
+
+
+_refusal = refusal_text
 
 
 def _exact_text(values):
@@ -53,6 +74,9 @@ def linear_operator_table(checks, smoothing_ratio):
         "max_I sum_J |S_IJ p_J| (the size of the cancelling terms, i.e. round-off scale).",
         "'off boundary' leaves out the box-boundary particles, whose rows a Dirichlet solve "
         "never uses.",
+        "monotone: its limited face fluxes at p (the limiter of a solve with the box boundary "
+        "prescribed), -(sum_J F_IJ)/V_I; where no face is limited it is the conservative "
+        "operator.",
     ]
     return table
 
@@ -72,6 +96,9 @@ def quadratic_operator_table(checks, smoothing_ratio):
         f"(S p ~ -91); c = {smoothing_ratio:g}, h = c dx, support 2h.",
         "zones by distance to the box boundary; the two-ring schemes (split, tensor) see the "
         "boundary up to 4h away, so their boundary error reaches into the 2h..4h band.",
+        "The flux forms (conservative, monotone) have a pointwise error of O(1) on the jittered "
+        "cloud (the face fluxes are second order, their divergence over an irregular cell is "
+        "not) and still converge at second order (Table 1): Fig. 2 is not their measure.",
     ]
     return table
 
@@ -173,33 +200,50 @@ def _finest_error(item):
 def work_precision_table(lines):
     """Every timed solve."""
     table = Table("work_precision", "Work-precision: error and wall time per solve",
-                  ["scheme", "c", "jitter", "level", "particles", "nnz", "error", "cloud s",
-                   "setup s", "assembly s", "solve s", "total s", "note"])
+                  ["problem", "scheme", "c", "jitter", "level", "particles", "nnz", "error",
+                   "cloud s", "setup s", "assembly s", "solve s", "total s", "Picard its",
+                   "note"])
     for line in lines:
         for p in line.points:
-            table.rows.append([line.scheme, line.smoothing_ratio, line.jitter, p.level,
-                               p.n_particles, p.nnz, p.error, p.cloud_seconds, p.setup_seconds,
-                               p.assembly_seconds, p.solve_seconds, p.total_seconds, p.message])
-    table.notes = [
-        f"Table 1's {WORK_TENSOR} tensor without inclusion (smooth manufactured solution).",
+            iterations = (None if p.iterations is None else
+                          f"{p.iterations}{'' if p.converged else ' (not converged)'}")
+            table.rows.append([line.problem, line.scheme, line.smoothing_ratio, line.jitter,
+                               p.level, p.n_particles, p.nnz, p.error, p.cloud_seconds,
+                               p.setup_seconds, p.assembly_seconds, p.solve_seconds,
+                               p.total_seconds, iterations, _refusal(p.message)])
+    table.notes = work_problem_notes() + [
         "cloud = generator incl. neighbour lists; setup = geometry + pattern "
-        "(info.setup_seconds); assembly = matrix values; solve = linear solver; "
-        "total = their sum. Wall times on this machine, after one warm-up solve per scheme.",
+        "(info.setup_seconds); assembly = matrix values; solve = linear solver (monotone: the "
+        "whole Picard iteration, each step an M-matrix solve); total = their sum. Wall times "
+        "on this machine, after one warm-up solve per scheme and problem.",
     ]
     return table
+
+
+def work_problem_notes():
+    """What the two work-precision problems are."""
+    return [
+        f"smooth: Table 1's {WORK_TENSOR} tensor without inclusion (smooth manufactured "
+        "solution, its extremes on the boundary: the monotone scheme limits nothing and is the "
+        "conservative one).",
+        "anisotropic peak: K = R(30) diag(12, 0.012) R(30)^T = "
+        f"{np.round(ANISOTROPIC_TENSOR, 4).tolist()}, p = sin(pi x/L) sin(pi y/L) on the "
+        "4.9 m square (an interior maximum), Dirichlet on the box boundary; one c.",
+    ]
 
 
 def seconds_per_digit_table(lines):
     """Slope of log10 error against log10 time and the time factor per extra digit."""
     table = Table("seconds_per_digit", "Work-precision: cost of one more correct digit",
-                  ["scheme", "c", "jitter", "slope d log10(e) / d log10(t)",
-                   "time factor per digit", "finest error", "finest total s"])
+                  ["problem", "scheme", "c", "jitter", "slope d log10(e) / d log10(t)",
+                   "time factor per digit", "finest error", "finest total s", "note"])
     for line in lines:
         slope, factor = seconds_per_digit(line)
         done = [p for p in line.points if np.isfinite(p.error)]
-        table.rows.append([line.scheme, line.smoothing_ratio, line.jitter, slope, factor,
-                           done[-1].error if done else None,
-                           done[-1].total_seconds if done else None])
+        notes = "; ".join(dict.fromkeys(_refusal(p.message) for p in line.points if p.message))
+        table.rows.append([line.problem, line.scheme, line.smoothing_ratio, line.jitter, slope,
+                           factor, done[-1].error if done else None,
+                           done[-1].total_seconds if done else None, notes])
     table.notes = ["time factor per digit = 10**(-1/slope): how many times longer a run takes "
                    "for 10x less error (inf: the error does not fall with time)."]
     return table
@@ -211,14 +255,16 @@ def anisotropy_table(rows, smoothing_ratio):
     """Case a: interior pressure range and the discrete maximum principle."""
     table = Table("hard_a_rotated_anisotropy", "Hard case a: rotated anisotropy 1000:1, 40 degrees",
                   ["cloud", "particles", "scheme", "min interior p", "max interior p",
-                   "inside [0, 1]", "note"])
+                   "inside [0, 1]", "particle balance", "rate imbalance", "Picard its", "note"])
     table.rows = [[r.cloud, r.n_particles, r.scheme, r.minimum, r.maximum,
-                   r.bounded if not r.message else None, r.message] for r in rows]
+                   r.bounded if not r.message else None, r.particle_balance, r.rate_imbalance,
+                   r.iterations, _refusal(r.message)] for r in rows]
     table.notes = [
         f"unit square, K = R(40) diag(1, 1e-3) R(40)^T = {np.round(ANISOTROPY, 4).tolist()}, "
         "no source; p = 1 on {y=0, x<=0.2} and {x=0, y<=0.2}, 0 on {y=1, x>=0.8} and "
         f"{{x=1, y>=0.8}}, 0.5 elsewhere on the boundary; c = {smoothing_ratio:g}. "
-        "The exact solution lies in [0, 1] (maximum principle)."]
+        "The exact solution lies in [0, 1] (maximum principle). scalar is left out (isotropic "
+        "only).", CONSERVATION_NOTE]
     return table
 
 
@@ -226,13 +272,14 @@ def contrast_table(rows, smoothing_ratio):
     """Case b: high-contrast inclusion."""
     table = Table("hard_b_contrast", "Hard case b: inclusion with contrast 1e-4 and 1e4",
                   ["kappa", "level", "particles", "scheme", "error", "relative error", "min p_h",
-                   "max p_h", "exact min", "exact max", "note"])
+                   "max p_h", "exact min", "exact max", "particle balance", "rate imbalance",
+                   "Picard its", "note"])
     table.rows = [[r.kappa, r.level, r.n_particles, r.scheme, r.error, r.relative_error,
-                   r.minimum, r.maximum, r.exact_minimum, r.exact_maximum, r.message]
-                  for r in rows]
+                   r.minimum, r.maximum, r.exact_minimum, r.exact_maximum, r.particle_balance,
+                   r.rate_imbalance, r.iterations, _refusal(r.message)] for r in rows]
     table.notes = [f"M = I outside, kappa I inside the circle; the manufactured inclusion "
                    f"solution of Table 1; relative error = error / ||p|| (eq. 40 norms); "
-                   f"c = {smoothing_ratio:g}."]
+                   f"c = {smoothing_ratio:g}.", CONSERVATION_NOTE]
     return table
 
 
@@ -240,14 +287,19 @@ def distorted_table(rows, levels, smoothing_ratio):
     """Case c: highly distorted clouds."""
     table = Table("hard_c_distorted", "Hard case c: jitter 0.4 and smoothly distorted lattice",
                   ["cloud", "tensor", "scheme", "C_p", "alpha_p"] + _level_columns(levels)
-                  + ["note"])
+                  + ["worst rate imbalance", "note"])
     for r in rows:
-        messages = "; ".join(sorted({m for m in r.messages if m}))
+        messages = "; ".join(sorted({_refusal(m) for m in r.messages if m}))
         table.rows.append([r.cloud, r.tensor, r.scheme, *r.fit] + list(r.errors)
-                          + [_refusal(messages)])
+                          + [_nanmax(r.imbalances), messages])
     table.notes = ["smooth manufactured solution of Table 1 on the 4.9 m square; 'distorted "
                    "0.2' = distorted_lattice(amplitude=0.2) (smooth sine map); "
-                   f"c = {smoothing_ratio:g}."]
+                   f"c = {smoothing_ratio:g}.", "worst rate imbalance: the largest over the "
+                   "levels; " + CONSERVATION_NOTE.split("; ", 1)[1],
+                   "consistent on 'distorted 0.2': its zero-flux boundary rows miss their "
+                   "first-moment target there (a linear field with a no-flow wall is not "
+                   "reproduced: error 2.7e-4 at h = 0.061), so its row rates at the boundary, "
+                   "and its imbalance, are off by O(1)."]
     return table
 
 
@@ -276,12 +328,13 @@ def nonlinear_table(rows, smoothing_ratio):
     table = Table("hard_e_nonlinear", "Hard case e: pressure-dependent mobility, Picard vs Newton",
                   ["mobility", "scheme", "method", "converged", "iterations", "final residual",
                    "damped steps", "smallest step", "Picard fallbacks",
-                   "max |p_picard - p_newton|", "max |p - p_1D|", "note"])
+                   "max |p_picard - p_newton|", "max |p - p_1D|", "particle balance",
+                   "rate imbalance", "note"])
     table.rows = [[r.mobility, r.scheme, r.method, r.converged, r.iterations, r.residual,
                    r.damped_steps if r.method == "newton" else None,
                    r.smallest_step if r.method == "newton" else None,
                    r.fallbacks if r.method == "newton" else None, r.max_difference, r.max_error,
-                   _refusal(r.message)] for r in rows]
+                   r.particle_balance, r.rate_imbalance, _refusal(r.message)] for r in rows]
     table.notes = [
         f"unit square, lattice spacing {NONLINEAR_SPACING:g} m, c = {smoothing_ratio:g}; p = 0 "
         "on x = 0, p = 1 on x = 1, no flow on y = 0, 1; start p = 0; rtol 1e-10.",
@@ -290,92 +343,14 @@ def nonlinear_table(rows, smoothing_ratio):
         "p_1D: the exact solution F(p(x)) = x F(1), F = int m. It has a boundary layer at "
         "x = 0 (p reaches 0.3 within 0.02 m for m = 1e-2 + p^4), so max |p - p_1D| measures "
         "the resolution of the lattice, not the iteration.",
+        CONSERVATION_NOTE + " The rates are those of the converged p (the flux forms: at the "
+        "final iterate).",
     ]
     return table
 
 
-# --- summary ----------------------------------------------------------------------------
-
-def _max_or_none(values):
+def _nanmax(values):
     values = [v for v in values if v is not None and np.isfinite(v)]
     return max(values) if values else None
 
 
-def _range_text(values):
-    values = [v for v in values if np.isfinite(v)]
-    return f"{min(values):.2f} .. {max(values):.2f}" if values else "-"
-
-
-def _linear_summary(checks, scheme, field):
-    """Worst max |error| off the boundary over the clouds, relative to max |exact| (or to
-    the round-off scale where the exact operator vanishes)."""
-    relative = []
-    for check in (c for c in checks if c.scheme == scheme and c.field == field and not c.message):
-        reference = float(np.abs(check.exact).max())
-        relative.append(linear_errors(check)["off boundary"]
-                        / (reference if reference > 0 else check.scale))
-    return _max_or_none(relative)
-
-
-def _quadratic_summary(checks, scheme):
-    chosen = [c for c in checks if c.scheme == scheme and c.message == ""]
-    return _max_or_none([zone_errors(c)["beyond 4h"] / np.abs(c.exact).max() for c in chosen])
-
-
-def _alpha_text(series, scheme, inclusion):
-    return _range_text([s.fit[1] for s in series
-                        if s.case.scheme == scheme and s.case.inclusion == inclusion])
-
-
-def _maximum_principle(rows, scheme):
-    chosen = [r for r in rows if r.scheme == scheme and not r.message]
-    if not chosen:
-        return None
-    low, high = min(r.minimum for r in chosen), max(r.maximum for r in chosen)
-    return "yes" if all(r.bounded for r in chosen) else f"no ({low:.3g} .. {high:.3g})"
-
-
-def _contrast_summary(rows, scheme):
-    finest = max((r.level for r in rows), default=None)
-    return _max_or_none([r.relative_error for r in rows
-                         if r.scheme == scheme and r.level == finest])
-
-
-def _newton_summary(rows, scheme):
-    chosen = [r for r in rows if r.scheme == scheme and r.method == "newton"]
-    return f"{sum(r.converged for r in chosen)}/{len(chosen)}" if chosen else None
-
-
-def scheme_summary_table(results, schemes):
-    """One row per scheme with the headline number of every experiment.
-
-    ``results``: {"fig1": checks, "fig2": checks, "table1": series, "hard": {letter: rows}}.
-    """
-    table = Table("summary", "Summary per scheme",
-                  ["scheme", "Fig.1a rel. error", "Fig.1b rel. error",
-                   "Fig.2 rel. error beyond 4h", "alpha_p no inclusion", "alpha_p inclusion",
-                   "max principle (a)", "contrast 1e+-4 rel. error (b)", "alpha_p distorted (c)",
-                   "Newton converged (e)"])
-    hard = results["hard"]
-    for scheme in schemes:
-        table.rows.append([
-            scheme,
-            _linear_summary(results["fig1"], scheme, "(a) constant"),
-            _linear_summary(results["fig1"], scheme, "(b) linear heterogeneous"),
-            _quadratic_summary(results["fig2"], scheme),
-            _alpha_text(results["table1"], scheme, False),
-            _alpha_text(results["table1"], scheme, True),
-            _maximum_principle(hard["a"], scheme),
-            _contrast_summary(hard["b"], scheme),
-            _range_text([r.fit[1] for r in hard["c"] if r.scheme == scheme]),
-            _newton_summary(hard["e"], scheme),
-        ])
-    table.notes = [
-        "Fig. 1/2 columns: worst relative operator error over the uniform and jittered clouds, "
-        "boundary rows left out (round-off ~1e-13; '-' = the scheme takes isotropic mobility "
-        "only); Fig. 2 counts only the particles beyond 4h from the boundary.",
-        "alpha_p: range of the fitted rates over the Table 1 rows (paper: 1.73 .. 1.99 "
-        "without inclusion); contrast: worst relative error at the finest level of case b.",
-        "max principle: every interior pressure of case a inside [0, 1] (otherwise the range).",
-    ]
-    return table

@@ -10,7 +10,8 @@ from pathlib import Path
 
 from ..meshless.generators import DEFAULT_SMOOTHING_RATIO
 from ..meshless.schemes import SCHEMES
-from . import hard_cases, nonlinear_case, plots, report_tables
+from . import (hard_cases, monotonicity, nonlinear_case, plots, report_conservation,
+               report_summary, report_tables)
 from .convergence import ConvergenceConfig, run_convergence
 from .paper_experiments import linear_operator_checks, quadratic_operator_checks
 from .report import write_readme
@@ -29,13 +30,20 @@ class VerifyConfig:
     smoothing_ratio: float = DEFAULT_SMOOTHING_RATIO
     hard_levels: tuple = (0, 1, 2)
     anisotropy_intervals: tuple = (32, 64)
+    monotone_intervals: int = 44
+    monotone_angles: tuple = monotonicity.ANGLES
+    work_anisotropic_levels: tuple = (0, 1, 2, 3)
 
     @classmethod
     def make(cls, quick):
-        """Full run: levels k = 0..4, c in (1.2, 1.5, 2.0), both nonlinear mobilities;
-        quick: k = 0..2, c = 1.5, the polynomial mobility only."""
+        """Full run: levels k = 0..4, c in (1.2, 1.5, 2.0), both nonlinear mobilities, case f
+        on 45^2 clouds at five angles, the anisotropic work-precision problem at k = 0..3;
+        quick: k = 0..2, c = 1.5, the polynomial mobility only, case f on 25^2 clouds at
+        30 and 67.5 degrees, the anisotropic work-precision problem at k = 0..2."""
         if quick:
-            return cls(True, (0, 1, 2), (1.5,), tuple(nonlinear_case.MOBILITIES)[:1])
+            return cls(True, (0, 1, 2), (1.5,), tuple(nonlinear_case.MOBILITIES)[:1],
+                       monotone_intervals=24, monotone_angles=(30.0, 67.5),
+                       work_anisotropic_levels=(0, 1, 2))
         return cls(False, (0, 1, 2, 3, 4), (1.2, 1.5, 2.0), tuple(nonlinear_case.MOBILITIES))
 
 
@@ -79,18 +87,26 @@ def compute_table1(config, progress):
 
 
 def present_table1(series, config, output):
-    """The all-schemes summary, one table per scheme, the error-vs-h figure."""
+    """The all-schemes summary, the conservation table, one table per scheme, the error-vs-h
+    figure."""
     c = config.smoothing_ratio
-    tables = [report_tables.convergence_summary_table(series, c)]
+    tables = [report_tables.convergence_summary_table(series, c),
+              report_conservation.table1_conservation_table(series)]
     tables += report_tables.convergence_scheme_tables(series, config.levels)
     return tables, [plots.plot_convergence(series, output / "table1_convergence.png")]
 
 
 def compute_work_precision(config, progress):
-    """Work-precision lines (list of WorkLine); no scalar: the tensor is anisotropic."""
+    """Work-precision lines (list of WorkLine); no scalar: the tensors are anisotropic. The
+    anisotropic problem at the middle smoothing ratio, for the linear schemes that converge
+    on it and the monotone one."""
     schemes = tuple(s for s in config.schemes if s != "scalar")
-    return run_work_precision(WorkPrecisionConfig(config.levels, schemes,
-                                                  config.work_smoothing_ratios), progress)
+    ratios = config.work_smoothing_ratios
+    return run_work_precision(WorkPrecisionConfig(
+        config.levels, schemes, ratios, anisotropic_levels=config.work_anisotropic_levels,
+        anisotropic_schemes=tuple(s for s in ("consistent", "conservative", "monotone")
+                                  if s in config.schemes),
+        anisotropic_smoothing_ratio=ratios[len(ratios) // 2]), progress)
 
 
 def present_work_precision(lines, config, output):
@@ -122,6 +138,21 @@ def present_hard(rows, config, output):
              report_tables.nonlinear_table(rows["e"], c)], [])
 
 
+def compute_maximum(config, progress):
+    """Case f rows (list of MonotoneRow)."""
+    return monotonicity.maximum_principle(config.schemes, config.smoothing_ratio,
+                                          config.monotone_intervals, config.monotone_angles,
+                                          progress=progress)
+
+
+def present_maximum(rows, config, output):
+    """Case f: ranges per scheme, the monotone scheme's iteration, conservation; figure."""
+    return ([report_conservation.maximum_principle_table(rows, config.smoothing_ratio),
+             report_conservation.monotone_table(rows),
+             report_conservation.maximum_principle_conservation_table(rows)],
+            [plots.plot_maximum_principle(rows, output / "hard_f_maximum_principle.png")])
+
+
 @dataclass(frozen=True)
 class Experiment:
     """A titled step: ``compute(config, progress) -> results`` (plain data) and
@@ -142,14 +173,23 @@ EXPERIMENTS = (
                "quadratic pressure (paper Fig. 2): where do the errors sit?", compute_fig2,
                present_fig2),
     Experiment("table1", "Table 1: convergence rates", "Dirichlet problems with manufactured "
-               "solutions over five refinement levels (three with --quick).", compute_table1,
-               present_table1),
+               "solutions over five refinement levels (three with --quick), and how well each "
+               "solve conserves: the flux forms' particle balances and every scheme's rate "
+               "balance.", compute_table1, present_table1),
     Experiment("work_precision", "Work-precision", "Error against wall time, and the time "
-               "factor that buys one more correct digit.", compute_work_precision,
+               "factor that buys one more correct digit, on Table 1's smooth problem and on a "
+               "strongly anisotropic one with an interior maximum, where the monotone scheme's "
+               "limiter acts (the cost of monotonicity).", compute_work_precision,
                present_work_precision),
     Experiment("hard", "Hard cases", "Strong anisotropy, high contrast, very distorted and "
                "degenerate clouds, and a pressure-dependent mobility.", compute_hard,
                present_hard),
+    Experiment("maximum", "Hard case f: maximum principle", "Anisotropy 1000:1 at several "
+               "angles with Dirichlet boundaries, with no-flow boundaries and two fixed "
+               "interior pressures, and with a well pair, on a lattice and a jittered cloud: "
+               "which schemes stay within the bounds, what the monotone scheme's iteration "
+               "costs, and what each scheme's rates balance to.", compute_maximum,
+               present_maximum),
 )
 
 
@@ -176,7 +216,7 @@ def run_verify(output_dir, quick=False, echo=print, progress=None, config=None):
         for table in tables:
             echo(table.to_markdown())
         sections.append(section)
-    summary = report_tables.scheme_summary_table(results, config.schemes)
+    summary = report_summary.scheme_summary_table(results, config.schemes)
     write_tables([summary], output)
     echo(summary.to_markdown())
     sections.insert(0, Section("Summary", "The key number of every experiment, per scheme; "

@@ -5,6 +5,7 @@ mobility for ``scalar``; ``RuntimeError``: an iterative solver that did not conv
 singular LU) is reported with its message instead of stopping the verification.
 """
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,12 +42,14 @@ def l2_error(volumes, exact, approximate):
 
 @dataclass(eq=False)
 class SolveOutcome:
-    """Pressure (N,) and :class:`resim.PressureSolveInfo` of a solve, or the refusal message."""
+    """Pressure (N,) and :class:`resim.PressureSolveInfo` of a solve, or the refusal message;
+    seconds: wall time of the call to :func:`resim.solve_pressure`."""
 
     scheme: str
     pressure: np.ndarray = None
     info: object = None
     message: str = ""
+    seconds: float = float("nan")
 
     @property
     def ok(self):
@@ -59,15 +62,17 @@ def solve(problem, scheme, *, solver="auto", **options):
     reason = skip_reason(scheme, problem.cloud.n_particles, solver)
     if reason:
         return SolveOutcome(scheme, message=reason)
+    start = time.perf_counter()
     try:
         pressure, info = solve_pressure(problem.cloud, problem.mobility,
                                         dirichlet=problem.dirichlet_condition,
-                                        source=problem.source, scheme=scheme,
+                                        neumann=problem.neumann, source=problem.source,
+                                        scheme=scheme,
                                         solver=solver_for(scheme, solver), return_info=True,
                                         **options)
     except (ValueError, RuntimeError) as error:
         return SolveOutcome(scheme, message=f"{type(error).__name__}: {error}")
-    return SolveOutcome(scheme, pressure, info)
+    return SolveOutcome(scheme, pressure, info, seconds=time.perf_counter() - start)
 
 
 def problem_error(problem, outcome):

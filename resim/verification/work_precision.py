@@ -1,9 +1,14 @@
 """Work-precision: error against wall time per scheme, smoothing ratio c and disorder.
 
-The problem is Table 1's non-diagonal tensor without inclusion (smooth manufactured
-solution). Times [s] per solve: building the cloud and its neighbour lists, the scheme's
-setup (geometry + pattern, ``info.setup_seconds``), assembly and linear solve. Before
-timing, each scheme is run once on a tiny cloud so that compiled kernels are loaded.
+Two problems (:data:`WORK_PROBLEMS`): Table 1's non-diagonal tensor without inclusion (the
+smooth manufactured solution, every scheme but ``scalar``, every c) and a strongly
+anisotropic one, K = R(30 deg) diag(12, 0.012) R^T with the interior-maximum solution
+p = sin(pi x/L) sin(pi y/L) (the linear schemes and the monotone one at one c), where the
+monotone scheme's limiter acts near the maximum, so that the cost of monotonicity shows.
+Times [s] per solve: building the cloud and its neighbour lists, the scheme's setup
+(geometry + pattern, ``info.setup_seconds``), assembly and the solve (the monotone scheme:
+its whole Picard iteration). Before timing, each scheme is run once on a tiny cloud of each
+problem so that compiled kernels are loaded.
 """
 
 import time
@@ -12,21 +17,35 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .convergence import TENSORS
-from .problems import SEED_BASE, box_cloud, level_spacing, smooth_problem
+from .manufactured import rotated_tensor
+from .problems import SEED_BASE, box_cloud, level_spacing, peak_problem, smooth_problem
 from .solving import problem_error, solve
 
 WORK_TENSOR = "non-diagonal"
 
+ANISOTROPIC_TENSOR = rotated_tensor(30.0, (12.0, 0.012))
+"""K = R(30 deg) diag(12, 0.012) R(30 deg)^T of the anisotropic work-precision problem."""
+
+WORK_PROBLEMS = {
+    "smooth": lambda cloud: smooth_problem(cloud, TENSORS[WORK_TENSOR]),
+    "anisotropic peak": lambda cloud: peak_problem(cloud, ANISOTROPIC_TENSOR),
+}
+"""Problem name -> Problem(cloud) of the study."""
+
 
 @dataclass(frozen=True)
 class WorkPrecisionConfig:
-    """Schemes, smoothing ratios c, jitters and refinement levels to time."""
+    """Schemes, smoothing ratios c, jitters and refinement levels to time; the anisotropic
+    problem's levels, schemes and single c."""
 
     levels: tuple
     schemes: tuple
     smoothing_ratios: tuple = (1.2, 1.5, 2.0)
     jitters: tuple = (0.0, 0.25)
     solver: str = "auto"
+    anisotropic_levels: tuple = ()
+    anisotropic_schemes: tuple = ("consistent", "conservative", "monotone")
+    anisotropic_smoothing_ratio: float = 1.5
 
 
 @dataclass
@@ -42,6 +61,9 @@ class WorkPoint:
     solve_seconds: float = float("nan")
     nnz: int = 0
     message: str = ""
+    iterations: int = None
+    """Picard iterations of the monotone scheme (None for a linear scheme)."""
+    converged: bool = None
 
     @property
     def total_seconds(self):
@@ -51,12 +73,13 @@ class WorkPoint:
 
 @dataclass
 class WorkLine:
-    """One scheme at one (c, jitter) over the levels."""
+    """One scheme at one (c, jitter) over the levels of one problem."""
 
     scheme: str
     smoothing_ratio: float
     jitter: float
     points: list = field(default_factory=list)
+    problem: str = "smooth"
 
     @property
     def label(self):
@@ -78,13 +101,12 @@ def seconds_per_digit(line):
     return float(slope), float(factor)
 
 
-def warm_up(schemes, smoothing_ratios):
+def warm_up(schemes, smoothing_ratios, problem="smooth"):
     """Solve once per scheme and c on a tiny cloud so compilation is not timed."""
     for c in smoothing_ratios:
-        problem = smooth_problem(box_cloud(level_spacing(0), 0.1, smoothing_ratio=c),
-                                 TENSORS[WORK_TENSOR])
+        built = WORK_PROBLEMS[problem](box_cloud(level_spacing(0), 0.25, smoothing_ratio=c))
         for scheme in schemes:
-            solve(problem, scheme)
+            solve(built, scheme)
 
 
 def timed_cloud(level, jitter, smoothing_ratio):
@@ -95,9 +117,9 @@ def timed_cloud(level, jitter, smoothing_ratio):
     return cloud, time.perf_counter() - start
 
 
-def work_point(cloud, cloud_seconds, level, scheme, solver):
+def work_point(cloud, cloud_seconds, level, scheme, solver, problem="smooth"):
     """:class:`WorkPoint` of one scheme on a timed cloud."""
-    problem = smooth_problem(cloud, TENSORS[WORK_TENSOR])
+    problem = WORK_PROBLEMS[problem](cloud)
     outcome = solve(problem, scheme, solver=solver)
     point = WorkPoint(level, cloud.n_particles, problem_error(problem, outcome), cloud_seconds,
                       message=outcome.message)
@@ -105,22 +127,37 @@ def work_point(cloud, cloud_seconds, level, scheme, solver):
         info = outcome.info
         point.setup_seconds, point.assembly_seconds = info.setup_seconds, info.assembly_seconds
         point.solve_seconds, point.nnz = info.solve_seconds, info.nnz
+        if hasattr(info.nonlinear, "limited_faces"):
+            point.iterations = info.nonlinear.iterations
+            point.converged = bool(info.nonlinear.converged)
     return point
 
 
-def run_work_precision(config, progress=None):
-    """All lines of the study; list of :class:`WorkLine`. ``progress(text)`` per cloud."""
-    warm_up(config.schemes, config.smoothing_ratios)
-    lines = {(s, c, j): WorkLine(s, c, j) for c in config.smoothing_ratios
-             for j in config.jitters for s in config.schemes}
-    for c in config.smoothing_ratios:
-        for jitter in config.jitters:
-            for level in config.levels:
+def run_lines(problem, schemes, smoothing_ratios, jitters, levels, solver, progress=None):
+    """The lines of one problem; list of :class:`WorkLine`."""
+    warm_up(schemes, smoothing_ratios, problem)
+    lines = {(s, c, j): WorkLine(s, c, j, problem=problem) for c in smoothing_ratios
+             for j in jitters for s in schemes}
+    for c in smoothing_ratios:
+        for jitter in jitters:
+            for level in levels:
                 cloud, seconds = timed_cloud(level, jitter, c)
                 if progress:
-                    progress(f"work-precision: c={c:g}, jitter={jitter:g}, level {level} "
-                             f"({cloud.n_particles} particles)")
-                for scheme in config.schemes:
+                    progress(f"work-precision, {problem}: c={c:g}, jitter={jitter:g}, level "
+                             f"{level} ({cloud.n_particles} particles)")
+                for scheme in schemes:
                     lines[scheme, c, jitter].points.append(
-                        work_point(cloud, seconds, level, scheme, config.solver))
+                        work_point(cloud, seconds, level, scheme, solver, problem))
     return list(lines.values())
+
+
+def run_work_precision(config, progress=None):
+    """All lines of the study (both problems); list of :class:`WorkLine`. ``progress(text)``
+    per cloud."""
+    lines = run_lines("smooth", config.schemes, config.smoothing_ratios, config.jitters,
+                      config.levels, config.solver, progress)
+    if config.anisotropic_levels:
+        lines += run_lines("anisotropic peak", config.anisotropic_schemes,
+                           (config.anisotropic_smoothing_ratio,), config.jitters,
+                           config.anisotropic_levels, config.solver, progress)
+    return lines
