@@ -31,7 +31,7 @@ def add_verify(subparsers):
                     "study and hard cases for every pressure scheme; write tables, figures and "
                     "a README.md report.")
     parser.add_argument("--quick", action="store_true",
-                        help="three refinement levels and one smoothing ratio (under a minute)")
+                        help="three refinement levels and one smoothing ratio (about 90 s)")
     parser.add_argument("-o", "--output", default=DEFAULT_VERIFY_OUTPUT, metavar="DIR",
                         help=f"output directory (default {DEFAULT_VERIFY_OUTPUT})")
     parser.add_argument("--verbose", action="store_true",

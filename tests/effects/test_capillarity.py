@@ -68,7 +68,7 @@ def test_a_uniform_column_ends_at_the_profile_the_curve_predicts(drained):
     level = brentq(lambda z: equilibrium(curve, heights, z).mean() - mean, -50, 50)
     assert level == pytest.approx(3.92, abs=0.01)      # free water level of the volume balance
     deviation = [np.abs(s - equilibrium(curve, heights, level)).max() for s in saturation]
-    # measured 0.40 (start), then 0.025, 0.013, 0.011, 0.0084 every 250 days
+    # measured 0.40 (start), then 0.024, 0.014, 0.011, 0.0082 every 250 days
     assert deviation[-1] < 0.01
     assert np.all(np.diff(deviation) < 0)              # and it keeps approaching
     assert np.abs(dataset["water_volume_balance_relative"].values).max() < 1e-13

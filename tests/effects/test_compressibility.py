@@ -125,8 +125,8 @@ def test_closed_reservoir_bhp_reaches_the_pseudo_steady_decline():
     # the average pressure follows the material balance by construction (the volume
     # correction); the well's BHP does not: once the whole reservoir feels the well
     # (pseudo-steady state) it must fall at the same rate -Q / (c_t PV). 500 m square,
-    # 50 m3/day, c_o = 1e-8 1/Pa, 60 days; measured slopes -0.1266, -0.1260, -0.1256,
-    # -0.1254 bar/day over the last reports against -0.1250
+    # 50 m3/day, c_o = 1e-8 1/Pa, 60 days; measured slopes 1.0122, 1.0073, 1.0044, 1.0026
+    # times -Q / (c_t PV) over the last reports
     data = scene([producer((0.3 * 500, 0.6 * 500), 50.0)], 60, 5, 25.0, (0.0, 0.0, 1e-8), 0.5,
                  "local-implicit", oil_viscosity="2 cP")
     dataset = resim.run(read_case(data, square_model(500.0)))
