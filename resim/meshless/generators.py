@@ -22,7 +22,7 @@ import math
 import numba
 import numpy as np
 
-from .cloud import build_cloud
+from .cloud import _checked_volumes, build_cloud
 from .kernel import SUPPORT_RATIO, kernel_value
 
 DEFAULT_SMOOTHING_RATIO = 1.2
@@ -199,6 +199,8 @@ def cloud_from_points(points, boundary_mask=None, *, spacing=None, volumes=None,
     if points.ndim != 2:
         raise ValueError(f"points must have shape (N, d), got {points.shape}")
     n_particles, dimension = points.shape
+    if volumes is not None:
+        volumes = _checked_volumes(volumes, n_particles)
     if spacing is None:
         spacing = estimated_spacing(points, volumes)
     mask = np.zeros(n_particles, bool) if boundary_mask is None else np.asarray(boundary_mask, bool)
@@ -248,9 +250,15 @@ def estimated_spacing(points, volumes=None):
     n, d = points.shape
     if volumes is not None:
         return float(np.median(np.asarray(volumes, dtype=float) ** (1.0 / d)))
+    if n == 0:
+        raise ValueError("cannot estimate a spacing from an empty set of points (shape "
+                         f"{points.shape}); give at least d + 1 = {d + 1} points")
     extent = points.max(axis=0) - points.min(axis=0)
     if np.any(extent <= 0):
-        raise ValueError("cannot estimate a spacing: the points span no volume; pass spacing=")
+        axis = int(np.flatnonzero(extent <= 0)[0])
+        raise ValueError(f"cannot estimate a spacing: the {n} points span no volume (no extent "
+                         f"along axis {axis}); give points that span every axis, or pass "
+                         "spacing= (cloud_from_points) or volumes=")
     return float((np.prod(extent) / n) ** (1.0 / d))
 
 

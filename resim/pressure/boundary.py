@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .tensor_field import real_array
+
 
 @dataclass(frozen=True, eq=False)
 class Dirichlet:
@@ -53,7 +55,7 @@ def parse_dirichlet(dirichlet, n_particles):
     if dirichlet is None:
         return Dirichlet(mask, values)
     mask, given = _pair(dirichlet, "dirichlet", "(mask, values)", n_particles)
-    given = np.asarray(given, dtype=float)
+    given = real_array(given, "dirichlet values")
     k = int(mask.sum())
     if given.shape == (n_particles,) and k != n_particles:
         given = given[mask]
@@ -77,7 +79,7 @@ def parse_flux_boundary(neumann, cloud):
         raise ValueError("neumann must be a tuple (mask, normals, flux)")
     mask = _mask(neumann[0], "neumann mask", n)
     k = int(mask.sum())
-    given_normals = np.asarray(neumann[1], dtype=float)
+    given_normals = real_array(neumann[1], "neumann normals")
     if given_normals.shape != (k, d):
         raise ValueError(f"neumann normals must have shape ({k}, {d}), one outward normal per "
                          f"masked particle; got {given_normals.shape}")
@@ -86,8 +88,8 @@ def parse_flux_boundary(neumann, cloud):
     if np.any(length < 1e-12):
         bad = int(np.flatnonzero(mask)[np.argmin(length)])
         raise ValueError(f"neumann normal of particle {bad} is zero; give an outward unit normal")
-    given_flux = np.broadcast_to(np.asarray(neumann[2], dtype=float), (k,)) \
-        if np.ndim(neumann[2]) == 0 else np.asarray(neumann[2], dtype=float)
+    given_flux = real_array(neumann[2], "neumann flux")
+    given_flux = np.broadcast_to(given_flux, (k,)) if given_flux.ndim == 0 else given_flux
     if given_flux.shape != (k,):
         raise ValueError(f"neumann flux must have shape ({k},), one per masked particle; "
                          f"got {given_flux.shape}")

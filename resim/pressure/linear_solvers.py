@@ -16,6 +16,7 @@ iterations, relative residual, setup and solve seconds). An iterative solve
 that does not reach its tolerance raises :class:`LinearSolverError`.
 """
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -56,6 +57,19 @@ def check_solver_name(method):
         raise ValueError(f"unknown linear solver {method!r}; valid solvers: {', '.join(SOLVERS)}")
 
 
+def check_rtol(rtol):
+    """Raise ValueError unless the relative tolerance is a finite number in (0, 1)."""
+    try:
+        value = float(rtol)
+    except (TypeError, ValueError):
+        raise ValueError(f"rtol must be a number in (0, 1), the relative residual the solve "
+                         f"stops at (e.g. 1e-10); got {rtol!r}") from None
+    if not (math.isfinite(value) and 0.0 < value < 1.0):
+        raise ValueError(f"rtol must lie in (0, 1), the relative residual the solve stops at "
+                         f"(e.g. 1e-10); got {rtol!r}: a tolerance <= 0 can never be reached, "
+                         "one >= 1 accepts any iterate")
+
+
 def choose_solver(method, nnz):
     """Resolve ``auto`` by the number of non-zeros; validate other names."""
     check_solver_name(method)
@@ -76,6 +90,7 @@ def solve_linear(matrix, rhs, method="auto", *, rtol=1e-10, x0=None, max_iterati
     falling back to the direct solver when that fails (the two-ring schemes are not
     AMG-friendly). max_iterations counts GMRES restarts of 50, or BiCGSTAB steps.
     """
+    check_rtol(rtol)
     matrix = sp.csr_matrix(matrix)
     if method == "auto":
         chosen = choose_solver(method, matrix.nnz)

@@ -9,10 +9,10 @@ from ..meshless.cloud import Cloud
 from ..meshless.generators import DEFAULT_SMOOTHING_RATIO, cloud_from_points
 from .boundary import parse_dirichlet, parse_flux_boundary
 from .limited import solve_limited
-from .linear_solvers import check_solver_name, solve_linear
+from .linear_solvers import check_rtol, check_solver_name, solve_linear
 from .nonlinear import check_method, newton, picard
 from .system import PressureSystem
-from .tensor_field import is_pressure_dependent, tensor_field
+from .tensor_field import is_pressure_dependent, real_array, tensor_field
 from .threads import limited_blas
 
 
@@ -75,6 +75,7 @@ def solve_pressure(points, mobility, *, dirichlet=None, neumann=None, source=Non
     """
     check_solver_name(solver)
     check_method(nonlinear)
+    check_rtol(rtol)
     with limited_blas():
         pressure, info = _solve(points, mobility, dirichlet, neumann, source, scheme, smoothing,
                                 volumes, solver, nonlinear, rtol, initial)
@@ -168,9 +169,7 @@ def _cloud(points, smoothing, volumes, neumann):
         if smoothing is not None and smoothing != cloud.smoothing_ratio:
             cloud = cloud.with_smoothing_ratio(smoothing)
         return cloud if volumes is None else cloud.with_volumes(volumes)
-    points = np.asarray(points, dtype=float)
-    if points.ndim != 2:
-        raise ValueError(f"points must have shape (N, d), got {points.shape}")
+    points = checked_points(points)
     mask, normals = None, None
     if neumann is not None and isinstance(neumann, (tuple, list)) and len(neumann) == 3:
         mask = np.asarray(neumann[0])
@@ -180,16 +179,59 @@ def _cloud(points, smoothing, volumes, neumann):
                              smoothing_ratio=DEFAULT_SMOOTHING_RATIO if smoothing is None else smoothing)
 
 
+def checked_points(points):
+    """The (N, d) float array of ``points``; ValueError unless it is a finite cloud of at
+    least d + 1 points that spans its d dimensions (d = 1, 2 or 3)."""
+    points = real_array(points, "points")
+    if points.ndim != 2 or points.shape[1] not in (1, 2, 3):
+        raise ValueError(f"points must have shape (N, d) with N >= 2 and d in 1, 2, 3 (d "
+                         f"coordinates per point, N >= d + 1 points); got shape {points.shape}")
+    n, d = points.shape
+    if n < d + 1:
+        raise ValueError(f"points has {n} point(s) in {d}D; solve_pressure needs at least "
+                         f"d + 1 = {d + 1} points that span the {_span_name(d)}, and a few "
+                         "neighbours around each (a cloud of a lattice's density)")
+    finite = np.isfinite(points).all(axis=1)
+    if not finite.all():
+        bad = int(np.flatnonzero(~finite)[0])
+        raise ValueError(f"points[{bad}] is not finite: {points[bad].tolist()}; every "
+                         "coordinate must be a finite length [m]")
+    rank = _spanned_dimensions(points)
+    if rank < d:
+        what = {0: "all coincide", 1: "are collinear (on one line)",
+                2: "are coplanar (on one plane)"}[rank]
+        raise ValueError(f"the {n} points {what}: they span {rank} of their {d} dimensions, so "
+                         f"no {d}D pressure equation can be discretised on them; give points that "
+                         f"span the {_span_name(d)}" +
+                         (f", or give them {rank} coordinate(s) each" if rank else ""))
+    return points
+
+
+def _span_name(d):
+    return {1: "line", 2: "plane", 3: "volume"}[d]
+
+
+def _spanned_dimensions(points):
+    """Number of dimensions the points (N, d) span (rank of the centred cloud)."""
+    centred = points - points.mean(axis=0)
+    size = float(np.abs(centred).max())
+    if size == 0.0:
+        return 0
+    singular = np.linalg.svd(centred / size, compute_uv=False)
+    return int(np.sum(singular > 1e-9 * singular[0]))
+
+
 def _source(source, n):
     return np.zeros(n) if source is None else _particle_values(source, n, "source")
 
 
 def _particle_values(values, n, name):
-    values = np.asarray(values, dtype=float)
+    values = real_array(values, name)
     if values.ndim == 0:
         values = np.full(n, float(values))
     if values.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), one value per particle; got {values.shape}")
     if not np.all(np.isfinite(values)):
-        raise ValueError(f"{name} must be finite")
+        bad = int(np.flatnonzero(~np.isfinite(values))[0])
+        raise ValueError(f"{name} must be finite; {name}[{bad}] = {values[bad]}")
     return values

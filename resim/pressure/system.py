@@ -17,7 +17,18 @@ from .boundary import Dirichlet, FluxBoundary
 from .tensor_field import check_isotropic
 
 DEGENERATE_ROW = 1e-8
-"""A row whose diagonal is below this fraction of the median diagonal has degenerated."""
+"""A row whose |diagonal| is below this fraction of the sum of its own |entries| has
+degenerated (a property of the stencil's geometry, independent of the mobility's scale: a
+1e-5 mD particle in a 1000 mD field has small but regular rows)."""
+
+ROUND_OFF_ROW = 1e-12
+"""A row whose |entries| sum to less than this fraction of its neighbours' couplings to it
+(the off-diagonal |entries| of its column) is round-off: its stencil cancelled (e.g. a
+particle that sees only a line of neighbours). Mobility contrasts leave the two comparable
+(pair mobilities are shared by both rows)."""
+
+FLUX_FORMS = ("conservative", "monotone")
+"""Schemes on Voronoi cells: the smoothing ratio does not enter their stencil."""
 
 BALANCE_TOLERANCE = 1e-2
 """Largest relative imbalance of sources and boundary fluxes accepted without a datum."""
@@ -101,19 +112,21 @@ class PressureSystem:
         return sp.csr_matrix((np.concatenate([outflow, -outflow]), (rows, columns)), shape=(n, n))
 
     def _check_rows(self, data):
-        """Raise ValueError where a free particle's row vanished (degenerate stencil)."""
+        """Raise ValueError where a free particle's row degenerated (scale-free tests, so any
+        mobility contrast passes): its diagonal vanishes against the row's own entries, or the
+        whole row is round-off against the couplings of its neighbours to it."""
         magnitude = np.abs(data[self.scheme.diagonal_position])
+        entries = np.abs(data)
+        row_scale = _row_abs_sums(self.scheme.indptr, entries)
+        coupling = np.bincount(self.scheme.indices, weights=entries,
+                               minlength=magnitude.size) - magnitude
         free = ~self.dirichlet.mask
-        typical = np.median(magnitude[free]) if free.any() else 0.0
-        vanished = free & ~(magnitude > DEGENERATE_ROW * typical)
+        vanished = free & ~((magnitude > DEGENERATE_ROW * row_scale) &
+                            (row_scale > ROUND_OFF_ROW * coupling))
         if vanished.any():
             i = int(np.flatnonzero(vanished)[0])
-            raise ValueError(
-                f"the {self.scheme.name!r} stencil of particle {i} at {self.cloud.points[i].tolist()} "
-                f"degenerates (its row vanishes: |diagonal| {magnitude[i]:.3g} against a typical "
-                f"{typical:.3g}); its neighbours are (nearly) collinear or coplanar. Increase the "
-                "smoothing ratio, move the particle, or use scheme 'consistent' or 'tensor'.")
-
+            raise ValueError(_degenerate_message(self.scheme, self.cloud, i, magnitude[i],
+                                                 row_scale[i], coupling[i], int(vanished.sum())))
     def full_rhs(self, source):
         """(N,) right-hand side of every row before Dirichlet elimination."""
         rhs = np.array(source, dtype=float, copy=True)
@@ -135,15 +148,21 @@ class PressureSystem:
         data[self.scheme.diagonal_position] += diagonal
         return self.scheme.matrix(data)
 
-    def reduced_from(self, matrix, source, has_sink=False):
+    def reduced_from(self, matrix, source, has_sink=False, block=None):
         """(A, b) in the free unknowns from an assembled S (N, N); has_sink: an implicit
-        source term on the diagonal fixes the pressure level (no datum needed)."""
+        source term on the diagonal fixes the pressure level (no datum needed); block: an
+        (N, N) sparse matrix of terms outside S's pattern (a group well's couplings), or
+        None."""
         has_datum = self.has_datum or has_sink
         rhs = self.full_rhs(source) - matrix @ self.dirichlet.values
+        if block is not None:
+            rhs = rhs - block @ self.dirichlet.values
         rhs = rhs[self.free]
         indptr, indices, positions = self._selection
         n_free = self.free.size
         reduced = sp.csr_matrix((matrix.data[positions], indices, indptr), shape=(n_free, n_free))
+        if block is not None:
+            reduced = (reduced + block[self.free][:, self.free]).tocsr()
         if has_datum:
             return reduced, rhs
         return self._bordered(reduced, rhs)
@@ -182,6 +201,42 @@ class PressureSystem:
         row = sp.csr_matrix(scale * volumes[None, :] / volumes.mean())
         bordered = sp.bmat([[matrix, column], [row, None]], format="csr")
         return bordered, np.append(rhs, 0.0)
+
+
+def _row_abs_sums(indptr, values):
+    """(N,) sum of the values (nnz,) of each CSR row (indptr (N + 1,))."""
+    counts = np.diff(indptr)
+    rows = np.repeat(np.arange(counts.size), counts)
+    return np.bincount(rows, weights=values, minlength=counts.size)
+
+
+def _degenerate_message(scheme, cloud, i, diagonal, row_scale, coupling, count):
+    """The refusal of a degenerate row: its numbers, the cause and remedies valid for the
+    scheme in use."""
+    where = f"the {scheme.name!r} stencil of particle {i} at {cloud.points[i].tolist()}"
+    if row_scale == 0:
+        cause = "its row is empty (no neighbour couples to it)"
+    elif not diagonal > DEGENERATE_ROW * row_scale:
+        cause = (f"its diagonal |{diagonal:.3g}| is {diagonal / row_scale:.3g} of the sum of its "
+                 f"row's |entries| {row_scale:.3g} (below {DEGENERATE_ROW:g})")
+    else:
+        cause = (f"its row's |entries| sum to {row_scale:.3g}, round-off against its "
+                 f"neighbours' couplings to it ({coupling:.3g}; ratio below {ROUND_OFF_ROW:g})")
+    return (f"{where} degenerates: {cause}; {count} such free particle(s). The particle's "
+            "neighbours are (nearly) collinear or coplanar, or too few; the mobility's values "
+            "do not cause this (the tests are relative to the row's own scale). Remedies: "
+            + "; ".join(_degenerate_remedies(scheme.name, cloud.smoothing_ratio)) + ".")
+
+
+def _degenerate_remedies(name, smoothing_ratio):
+    """Remedies for a degenerate stencil that are valid for scheme ``name``."""
+    remedies = [("add particles around it so its neighbours span every direction, or move or "
+                 "remove it")]
+    if name not in FLUX_FORMS:
+        remedies.append(f"increase the smoothing ratio c = h/spacing (now {smoothing_ratio:.3g})")
+        remedies.append("use scheme 'conservative' (fluxes through Voronoi faces, which stay "
+                        "regular on collinear neighbourhoods)")
+    return remedies
 
 
 def _on_scheme_geometry(flux, scheme):

@@ -25,7 +25,7 @@ def tensor_field(mobility, points, pressure=None):
     else:
         values = mobility
         where = "mobility"
-    values = np.asarray(values, dtype=float)
+    values = real_array(values, where)
     if values.shape == (d, d):
         values = np.broadcast_to(values, (n, d, d))
     if values.shape != (n, d, d):
@@ -33,6 +33,18 @@ def tensor_field(mobility, points, pressure=None):
     values = np.ascontiguousarray(values)
     check_spd(values, where)
     return values
+
+
+def real_array(values, name):
+    """``values`` as a float array; ValueError naming ``name`` unless they are real numbers."""
+    if np.iscomplexobj(values):
+        raise ValueError(f"{name} must be real numbers; got a complex array (dtype "
+                         f"{np.asarray(values).dtype})")
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be an array of real numbers; got {type(values).__name__} "
+                         f"{str(values)[:60]!r} ({error})") from None
 
 
 def check_spd(tensor, where="mobility"):
