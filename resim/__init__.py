@@ -14,6 +14,9 @@ name                   what
                        ``distorted_lattice``, ``inclusion_lattice``, ``cloud_from_points``
 ``RunSummary``         what a run did (returned by ``run(..., return_summary=True)``)
 ``SimulationError``    a run that cannot continue (what it reported is kept)
+``RunInterrupted``     a run stopped by SIGINT/SIGTERM at a safe point (output flushed)
+``RestartError``       ``restart=True`` refused (missing, damaged, or another case's file)
+``OutputError``        an output that cannot or may not be written (names file and cause)
 =====================  =============================================================
 
 Everything else is reached through the layer packages (``resim.meshless``,
@@ -43,6 +46,9 @@ _API = {
     "cloud_from_points": "resim.meshless.generators",
     "RunSummary": "resim.simulator.summary",
     "SimulationError": "resim.simulator.errors",
+    "RunInterrupted": "resim.simulator.interrupts",
+    "RestartError": "resim.simulator.run",
+    "OutputError": "resim.io.guard",
 }
 
 __all__ = [*_API, "__version__"]

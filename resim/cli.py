@@ -15,6 +15,8 @@ so adding a command is one more pair and one more entry.
 """
 
 import argparse
+import os
+import signal
 import sys
 import time
 
@@ -59,48 +61,84 @@ DEFAULT_OUTPUT_DIR = "outputs"
 
 
 def add_run(subparsers):
-    """Declare ``resim run CASE.toml [-o out.nc] [--restart] [--quiet]``."""
+    """Declare ``resim run CASE.toml [-o out.nc] [--restart] [--overwrite] [--quiet]``."""
     parser = subparsers.add_parser(
         "run", help="run a two-phase scene and write its NetCDF time series",
         description="Run a scene (cases/*.toml) with the IMPES stepper; append every report "
-                    "to a NetCDF file; print a summary.")
+                    "to a NetCDF file; print a summary. An existing output is replaced only "
+                    "if it is a finished run of the same case (or with --overwrite); "
+                    "Ctrl-C (SIGINT) or SIGTERM stops at the next safe point and says how "
+                    "to continue (exit codes 130 and 143).")
     parser.add_argument("case", help="scene file (TOML)")
     parser.add_argument("-o", "--output", default=None, metavar="FILE",
                         help=f"NetCDF output (default {DEFAULT_OUTPUT_DIR}/<case>.nc)")
     parser.add_argument("--restart", action="store_true",
-                        help="continue from the last record of the output file")
+                        help="continue from the last record of the output file (checked to be "
+                             "this case's run)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing output file that is not a finished run of "
+                             "this case (never an input file)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
 
 def run(args):
-    """Run ``resim run``; returns the exit code (1 when the case or the run fails)."""
+    """Run ``resim run``; returns the exit code (1 when the case or the run fails, 130/143
+    when SIGINT/SIGTERM stopped it)."""
     from pathlib import Path
 
+    from .io.guard import OutputError
     from .scene.reader import load_case
     from .simulator.errors import SimulationError
+    from .simulator.interrupts import EXIT_CODES, RunInterrupted
+    from .simulator.run import RestartError
     from .simulator.run import run as run_case
 
     try:
         case = load_case(args.case)
     except (ValueError, FileNotFoundError) as error:
-        print(f"resim run: {error}", file=sys.stderr)
-        return 1
+        return _fail(error)
     output = Path(args.output) if args.output else Path(DEFAULT_OUTPUT_DIR) / f"{case.name}.nc"
-    output.parent.mkdir(parents=True, exist_ok=True)
     try:
-        _, summary = run_case(case, output, restart=args.restart, progress=not args.quiet,
-                              return_summary=True)
+        output.parent.mkdir(parents=True, exist_ok=True)
+        _, summary = run_case(case, output, restart=args.restart, overwrite=args.overwrite,
+                              progress=not args.quiet, return_summary=True)
+    except RunInterrupted as stop:
+        print(f"resim run: {case.name}: stopped by {stop.signal_name} at t = "
+              f"{stop.time / 86400.0:.6g} day (PVI {stop.pvi:.4g}); {stop.records} records in "
+              f"{output}; continue with: resim run {args.case} -o {output} --restart",
+              file=sys.stderr)
+        return stop.exit_code
+    except KeyboardInterrupt:
+        print(f"resim run: {case.name}: interrupted (a second SIGINT); the records written so "
+              f"far are in {output}; continue with: resim run {args.case} -o {output} --restart",
+              file=sys.stderr)
+        return EXIT_CODES["SIGINT"]
     except SimulationError as error:
         print(f"resim run: {error}; the reports written so far are in {output}", file=sys.stderr)
         return 1
-    except ValueError as error:      # the case is read, but its model or effects do not build
-        print(f"resim run: {args.case}: {error}", file=sys.stderr)
-        return 1
-    if args.quiet:
+    except (OutputError, RestartError, ValueError, OSError) as error:
+        code = _fail(error, args.case)
+        if getattr(error, "damaged", False):
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)   # HDF5 would crash flushing the half-written file at exit
+        return code
+    if args.quiet or summary.finished_already:
         print(summary.text())
-    print(f"resim run: {case.name}: results in {output}")
+    if summary.finished_already:
+        print(f"resim run: {case.name}: {output} is a finished run; nothing to continue")
+    else:
+        print(f"resim run: {case.name}: results in {output}")
     return 0
+
+
+def _fail(error, where=None):
+    """Print one line for an error the user can fix; exit code 1."""
+    text = str(error) or type(error).__name__
+    print(f"resim run: {where + ': ' if where and where not in text else ''}{text}",
+          file=sys.stderr)
+    return 1
 
 
 def add_plot(subparsers):
@@ -159,7 +197,25 @@ def main(argv=None):
     """
     numba_cache.configure()
     args = build_parser().parse_args(argv)
-    return args.handler(args)
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return args.handler(args)
+    except KeyboardInterrupt:
+        print(f"resim {args.command}: interrupted by SIGINT", file=sys.stderr)
+        return 130
+    except _Terminated:
+        print(f"resim {args.command}: terminated by SIGTERM", file=sys.stderr)
+        return 143
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(Exception):
+    """SIGTERM outside a run's safe points (a run handles it itself)."""
+
+
+def _terminate(number, frame):
+    raise _Terminated
 
 
 if __name__ == "__main__":

@@ -13,7 +13,8 @@ import threadpoolctl
 
 import resim
 
-PUBLIC = ["Case", "RunSummary", "SimulationError", "cloud_from_points", "distorted_lattice",
+PUBLIC = ["Case", "RunSummary", "SimulationError", "RunInterrupted", "RestartError",
+          "OutputError", "cloud_from_points", "distorted_lattice",
           "inclusion_lattice", "lattice", "load_case", "perturbed_lattice", "run",
           "solve_pressure", "__version__"]
 
@@ -27,8 +28,9 @@ def test_the_public_api_is_exactly_the_documented_names():
 
 
 def test_run_and_solve_pressure_keep_their_signatures():
-    assert str(inspect.signature(resim.run)) == \
-        "(case_or_path, output=None, *, restart=False, progress=False, return_summary=False)"
+    assert str(inspect.signature(resim.run)) == (
+        "(case_or_path, output=None, *, restart=False, overwrite=False, progress=False, "
+        "return_summary=False)")
     assert str(inspect.signature(resim.solve_pressure)) == (
         "(points, mobility, *, dirichlet=None, neumann=None, source=None, scheme='default', "
         "smoothing=None, volumes=None, solver='auto', nonlinear='newton', rtol=1e-10, "

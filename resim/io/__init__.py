@@ -1,6 +1,8 @@
 """The input/output layer: the NetCDF time series of a run and its figures.
 
-Owns the NetCDF layout, the record writer and the readers (``netcdf``) and the PNG
-figures of a run's file (``plotting``). Knows nothing of the simulator: a record is a dict
-of arrays. May import :mod:`resim.constants` only.
+Owns the NetCDF layout (``layout``), the record writer and the readers (``netcdf``), the
+safety of an output file (``guard``: which paths may be written, the run's lock, room on
+disk, a file deleted or replaced; ``file_errors``: HDF5 failures as clear errors) and the
+PNG figures of a run's file (``plotting``). Knows nothing of the simulator: a record is a
+dict of arrays. May import :mod:`resim.constants` only.
 """

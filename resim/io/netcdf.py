@@ -14,19 +14,36 @@ File layout (HDF5-based NetCDF-4 written with h5netcdf; read with :func:`open_re
 
 Sign convention for well rates: positive = produced out of the reservoir, negative = injected
 into it. Rates are surface volumes per second [m3/s]. Field rates and cumulative volumes are
-positive. Counters (``pressure_solves``, ``time_steps``, ``nonlinear_iterations``) are
+positive, except the field oil rate and cumulative oil when a producer cross-flows oil back
+into the reservoir (they are net of it). Counters (``pressure_solves``, ``time_steps``, ``nonlinear_iterations``) are
 cumulative since the start. A record may omit variables: floats are then stored as NaN and
 integers as :data:`MISSING_INTEGER`.
 
 Crash safety: the file is opened, extended by one record, flushed and closed inside every
-:meth:`TimeSeriesWriter.append`, so between appends it is a complete, closed file that any
-reader can open, and a crash loses nothing already written. The record's time is written last,
-so a record interrupted half-way has time NaN. HDF5 refuses to open a file for writing that the
-same process holds open for reading: close xarray datasets (``with`` or ``.close()``) before
-the next append; :func:`open_results` returns an in-memory copy and closes the file.
+append, so between appends it is a complete, closed file that any reader can open, and a
+crash (even ``kill -9``) loses nothing already written. The record's time is written last,
+so a record interrupted half-way has time NaN and is not counted; each record carries a
+CRC-32 of its values (``record_checksum``), so a record damaged on disk (e.g. zero-filled by
+a full filesystem) is recognised. Before an append, the room on disk is checked
+(:func:`resim.io.guard.check_room`): an HDF5 write that fails half way can damage the
+metadata of the whole file, so a full disk is refused before anything is written.
+
+Readers: HDF5 locks a file while it is open, so a reader that holds the file open (an open
+``xarray`` dataset) makes an append wait; the writer retries with back-off, then buffers the
+records in memory and writes them at a later report once the file is free (at the run's end
+it waits :data:`READER_WAIT` s, then fails with a clear error: the records it holds are the
+ones after the last record in the file, and ``--restart`` recomputes them). To read a live
+run, open, read and close (``with xr.open_dataset(...) as ds: ds.load()``) or use
+:func:`open_results`, which returns an in-memory copy and closes the file.
+
+Run status: the global attributes ``run_status`` ("running", "complete", "stopped: ...",
+"failed: ...") and ``run_fingerprint`` (a JSON map of the run's parts to hashes, from the
+simulator) tell a restart whether the file is the same case and whether it has ended.
 """
 
+import logging
 import os
+import time as clock
 from dataclasses import dataclass
 
 import h5netcdf
@@ -34,97 +51,29 @@ import h5py
 import numpy as np
 import xarray as xr
 
-FORMAT_VERSION = "1"
-MISSING_INTEGER = -1
-"""Stored for an integer record variable that a record did not give."""
+from .file_errors import FileBusy, cause, is_lock_error, writing
+from .guard import FileIdentity, OutputError, check_room
+from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, FORMAT_VERSION, MISSING_INTEGER,
+                     RATE_SIGN, RECORD_VARIABLES, STATIC_VARIABLES, TIME_SPEC, WELL_CONTROLS,
+                     WELL_SPEC, VariableSpec, check_global_attrs, check_increasing,
+                     check_is_time_series, check_particle_attrs, check_positions, check_record,
+                     check_time, check_variable_attrs, check_well_names, complete_records,
+                     coordinate_spec, record_checksum)
 
-RATE_SIGN = "positive = produced out of the reservoir, negative = injected into it"
-COORDINATE_NAMES = ("x", "y", "z")
-
-
-@dataclass(frozen=True)
-class VariableSpec:
-    """How one NetCDF variable is stored: dimensions, units, long name and type."""
-
-    dimensions: tuple
-    units: str
-    long_name: str
-    dtype: str = "f8"
-
-    @property
-    def is_integer(self):
-        return np.dtype(self.dtype).kind == "i"
+log = logging.getLogger("resim")
 
 
-def _per_particle(units, long_name, dtype="f8"):
-    return VariableSpec(("time", "particle"), units, long_name, dtype)
+RETRY_DELAYS = (0.05, 0.1, 0.2, 0.4, 0.8)
+"""Back-off [s] of an append that finds the file held open by another process."""
+READER_WAIT = 60.0
+"""Longest wait [s] at the end of a run for a reader to release the file."""
+STATUS_RUNNING = "running"
+STATUS_COMPLETE = "complete"
 
-
-def _per_well(units, long_name, dtype="f8"):
-    return VariableSpec(("time", "well"), units, long_name, dtype)
-
-
-def _scalar(units, long_name, dtype="f8"):
-    return VariableSpec(("time",), units, long_name, dtype)
-
-
-RECORD_VARIABLES = {
-    "pressure": _per_particle("Pa", "pressure"),
-    "water_saturation": _per_particle("1", "water saturation"),
-    "well_water_rate": _per_well("m3/s", f"well surface water rate ({RATE_SIGN})"),
-    "well_oil_rate": _per_well("m3/s", f"well surface oil rate ({RATE_SIGN})"),
-    "well_bhp": _per_well("Pa", "well bottom-hole pressure"),
-    "well_water_cut": _per_well("1", "well water cut (water / liquid production rate)"),
-    "well_cumulative_water": _per_well("m3", f"well cumulative surface water ({RATE_SIGN})"),
-    "well_cumulative_oil": _per_well("m3", f"well cumulative surface oil ({RATE_SIGN})"),
-    "well_control": _per_well("1", "well control (0 rate, 1 bottom-hole pressure, 2 shut)",
-                              "i4"),
-    "pvi": _scalar("1", "pore volumes of water injected"),
-    "water_volume_balance": _scalar("m3", "water volume balance error "
-                                          "(injected + released - produced - change in place)"),
-    "water_volume_balance_relative": _scalar("1", "water volume balance error / pore volume"),
-    "field_oil_rate": _scalar("m3/s", "field surface oil production rate"),
-    "field_water_rate": _scalar("m3/s", "field surface water production rate"),
-    "field_water_cut": _scalar("1", "field water cut (water / liquid production rate)"),
-    "cumulative_oil": _scalar("m3", "field cumulative surface oil production"),
-    "recovery_factor": _scalar("1", "cumulative oil produced / initial oil in place"),
-    "cumulative_water_injected": _scalar("m3", "field cumulative surface water injected"),
-    "pressure_solves": _scalar("1", "pressure solves since the start", "i8"),
-    "conservation_error": _scalar("1", "largest global imbalance of a pressure update since the "
-                                       "start, over the throughput (see the global attribute "
-                                       "conservation)"),
-    "time_steps": _scalar("1", "time steps since the start", "i8"),
-    "nonlinear_iterations": _scalar("1", "nonlinear iterations since the start", "i8"),
-    "step_nonlinear_iterations": _scalar(
-        "1", "nonlinear iterations of the latest pressure update", "i8"),
-    "water_released": _scalar("m3", "water released by expansion and pore compaction since the "
-                                    "start (compressible runs; 0 otherwise)"),
-    "limiting_effect": _scalar("1", "what limited the latest transport step (codes in the "
-                                    "flag_values and flag_meanings attributes)", "i4"),
-}
-"""Every variable a record may give, by name."""
-
-WELL_CONTROLS = {"rate": 0, "bhp": 1, "shut": 2}
-"""Codes of ``well_control``."""
-
-STATIC_VARIABLES = {
-    "volume": VariableSpec(("particle",), "m3", "particle bulk volume"),
-    "pore_volume": VariableSpec(("particle",), "m3", "particle pore volume"),
-    "porosity": VariableSpec(("particle",), "1", "porosity"),
-    "permeability": VariableSpec(("particle",), "m2", "permeability (isotropic or trace / d)"),
-    "region": VariableSpec(("particle",), "1", "material region label", "i4"),
-    "initial_water_saturation": VariableSpec(("particle",), "1", "initial water saturation"),
-}
-"""Static per-particle arrays a writer may store, by name (volumes are m3 in 2D too: a 2D
-model's particles carry its thickness)."""
-
-TIME_SPEC = VariableSpec(("time",), "s", "time since the start of the simulation")
-WELL_SPEC = VariableSpec(("well",), "", "well name", "str")
-
-
-def _coordinate_spec(axis):
-    return VariableSpec(("particle",), "m", f"particle {axis} position")
-
+__all__ = ["CHECKSUM_SPEC", "COORDINATE_NAMES", "FORMAT_VERSION", "MISSING_INTEGER",
+           "RATE_SIGN", "RECORD_VARIABLES", "STATIC_VARIABLES", "TIME_SPEC", "WELL_CONTROLS",
+           "WELL_SPEC", "VariableSpec", "TimeSeriesWriter", "RunFileInfo", "describe",
+           "open_results", "read_last_state", "record_checksum", "set_attributes"]
 
 # ----------------------------------------------------------------------------- writer
 
@@ -136,70 +85,168 @@ class TimeSeriesWriter:
     :data:`STATIC_VARIABLES` to (N,) arrays; ``global_attrs`` values are stored as strings;
     ``variable_attrs`` maps record variable names to more attributes (e.g. the CF
     ``flag_values`` and ``flag_meanings`` of a code). An existing file is only replaced with
-    ``overwrite=True``; continue one with :meth:`reopen`.
+    ``overwrite=True``; continue one with :meth:`reopen`. Whether a path may be written at
+    all is the caller's decision (:mod:`resim.io.guard`).
+
+    Errors of the file system (no room, the file deleted or replaced, permission, damage)
+    raise :class:`resim.io.guard.OutputError`, never pass silently; a reader holding the
+    file only delays records (:attr:`pending`), written by a later :meth:`append` or by
+    :meth:`close`.
     """
 
     def __init__(self, path, particle_positions, well_names, global_attrs=None,
                  particle_attrs=None, overwrite=False, variable_attrs=None):
-        positions = _check_positions(particle_positions)
-        names = _check_well_names(well_names)
-        statics = _check_particle_attrs(particle_attrs or {}, positions.shape[0])
-        attrs = _check_global_attrs(global_attrs or {})
-        extra = _check_variable_attrs(variable_attrs or {})
+        positions = check_positions(particle_positions)
+        names = check_well_names(well_names)
+        statics = check_particle_attrs(particle_attrs or {}, positions.shape[0])
+        attrs = check_global_attrs(global_attrs or {})
+        extra = check_variable_attrs(variable_attrs or {})
         if os.path.exists(path) and not overwrite:
             raise FileExistsError(f"output file {path!s} exists; pass overwrite=True to replace "
                                   "it or use TimeSeriesWriter.reopen(path) to append to it")
-        _create_file(path, positions, names, statics, attrs, extra)
-        self._set_layout(path, positions.shape[0], len(names))
+        statics_bytes = positions.nbytes + sum(np.asarray(v).nbytes for v in statics.values())
+        check_room(path, statics_bytes)
+        with writing(path, "creating"):
+            _create_file(path, positions, names, statics, attrs, extra)
+        self._set_layout(path, positions.shape[0], len(names), 0)
 
     @classmethod
     def reopen(cls, path):
         """A writer appending to the existing time series at ``path``."""
         with _open(path, "r") as f:
-            _check_is_time_series(f, path)
+            check_is_time_series(f, path)
             n_particles, n_wells = f.dimensions["particle"].size, f.dimensions["well"].size
+            n_records = complete_records(f)
         writer = cls.__new__(cls)
-        writer._set_layout(path, n_particles, n_wells)
+        writer._set_layout(path, n_particles, n_wells, n_records)
         return writer
 
-    def _set_layout(self, path, n_particles, n_wells):
+    def _set_layout(self, path, n_particles, n_wells, n_records):
         self.path = path
         self.n_particles = n_particles
         self.n_wells = n_wells
+        self.written = n_records
+        self.pending = []
+        self.last_time = None
+        self._identity = FileIdentity.of(path)
+        self._record_bytes = 8 * (len(RECORD_VARIABLES) + 2 +
+                                  sum(n_particles if "particle" in spec.dimensions else
+                                      n_wells if "well" in spec.dimensions else 0
+                                      for spec in RECORD_VARIABLES.values()))
 
     @property
     def n_records(self):
         """Complete records in the file now."""
         with _open(self.path, "r") as f:
-            return _complete_records(f)
+            return complete_records(f)
 
     def append(self, time_seconds, record):
         """Write one record at ``time_seconds`` [s] (> the last time) and close the file.
 
         ``record`` maps names of :data:`RECORD_VARIABLES` to arrays: (N,) per particle,
-        (W,) per well, scalars for the field; unknown names raise ValueError.
+        (W,) per well, scalars for the field; unknown names raise ValueError. While another
+        process holds the file open the record waits in :attr:`pending`.
         """
-        values = _check_record(record, self.n_particles, self.n_wells)
-        time_seconds = _check_time(time_seconds)
-        with _open(self.path, "a") as f:
-            index = _complete_records(f)  # overwrites a record interrupted half-way
-            _check_increasing(f, index, time_seconds)
-            f.resize_dimension("time", index + 1)
-            for name, value in values.items():
-                f.variables[name][index, ...] = value
-            f.variables["time"][index] = time_seconds
-            f.flush()
+        values = check_record(record, self.n_particles, self.n_wells)
+        time_seconds = check_time(time_seconds)
+        if self.last_time is not None and not time_seconds > self.last_time:
+            raise ValueError(f"report times must increase: time_seconds={time_seconds!r} s is "
+                             f"not after the last record's {self.last_time!r} s")
+        self.pending.append((time_seconds, values))
+        self.last_time = time_seconds
+        self.flush(delays=RETRY_DELAYS if len(self.pending) == 1 else ())
+
+    def flush(self, delays=RETRY_DELAYS):
+        """Write the pending records; True when none is left. ``delays`` [s]: the back-off
+        while another process holds the file (then the records stay pending)."""
+        if not self.pending:
+            return True
+        for delay in (*delays, None):
+            try:
+                self._write_pending()
+                return True
+            except FileBusy as busy:
+                if delay is None:
+                    log.warning("output %s is held open by another process (%s); %d record(s) "
+                                "kept in memory until it is free", self.path, busy,
+                                len(self.pending))
+                    return False
+                clock.sleep(delay)
+
+    def close(self, wait=READER_WAIT):
+        """Write what is pending, waiting up to ``wait`` [s] for a reader to release the
+        file; raises :class:`OutputError` if records could not be written."""
+        if not self.pending:
+            return
+        deadline = clock.monotonic() + wait
+        delay = RETRY_DELAYS[0]
+        if not self.flush(delays=()):
+            log.warning("waiting up to %.0f s for the process holding %s to close it", wait,
+                        self.path)
+        while self.pending and clock.monotonic() < deadline:
+            clock.sleep(min(delay, max(deadline - clock.monotonic(), 0.0)))
+            delay = min(2 * delay, 2.0)
+            self.flush(delays=())
+        if self.pending:
+            first, last = self.pending[0][0], self.pending[-1][0]
+            raise OutputError(f"output {self.path} stayed open in another process for {wait:.0f} "
+                              f"s: {len(self.pending)} record(s) from t = {first:.6g} s to "
+                              f"{last:.6g} s were not written ({self.written} records are in "
+                              "the file); close the reader and continue with --restart")
+
+    def _write_pending(self):
+        self._identity.check(self.path, f"{self.written} records")
+        check_room(self.path, self._record_bytes * len(self.pending))
+        with writing(self.path, f"record {self.written}"), _open(self.path, "a") as f:
+            index = complete_records(f)     # overwrites a record interrupted half-way
+            while self.pending:
+                time_seconds, values = self.pending[0]
+                check_increasing(f, index, time_seconds)
+                f.resize_dimension("time", index + 1)
+                for name, value in values.items():
+                    f.variables[name][index, ...] = value
+                f.variables["record_checksum"][index] = record_checksum(time_seconds, values)
+                f.variables["time"][index] = time_seconds
+                f.flush()
+                self.pending.pop(0)
+                index += 1
+                self.written = index
+        self._identity = FileIdentity.of(self.path)
+
+
+def set_attributes(path, delays=RETRY_DELAYS, **attrs):
+    """Set global attributes (strings) of a run file, retrying while a reader holds it;
+    returns False if it stayed busy."""
+    for delay in (*delays, None):
+        try:
+            with writing(path, "its attributes"), _open(path, "a") as f:
+                f.attrs.update({key: str(value) for key, value in attrs.items()})
+            return True
+        except FileBusy:
+            if delay is None:
+                return False
+            clock.sleep(delay)
 
 
 def _open(path, mode):
-    """An h5netcdf file; explains the usual cause when HDF5 refuses to open it."""
+    """An h5netcdf file, with the usual causes named when it cannot be opened."""
+    if mode == "r" and not os.path.exists(path):
+        raise FileNotFoundError(f"no output file at {path!s}")
+    if mode != "r" and not os.path.exists(path):
+        raise OutputError(f"output {path!s} does not exist (deleted?)")
     try:
         return h5netcdf.File(path, mode)
     except OSError as error:
-        if mode == "r" and not os.path.exists(path):
-            raise FileNotFoundError(f"no output file at {path!s}") from error
-        raise OSError(f"cannot open {path!s} with mode {mode!r} ({error}); if this process "
-                      "holds it open (e.g. an xarray dataset), close that first") from error
+        if is_lock_error(error):
+            if mode == "r":
+                raise OutputError(f"cannot open {path!s}: another process is writing it; try "
+                                  "again in a moment") from error
+            raise FileBusy(str(error).split("(")[0].strip()) from None
+        if not h5py.is_hdf5(path):
+            raise OutputError(f"{path!s} is not a NetCDF-4/HDF5 file (or it is truncated)"
+                              ) from None
+        raise OutputError(f"cannot open {path!s} with mode {mode!r}: {cause(error)}; the file "
+                          "may be damaged") from error
 
 
 def _create_file(path, positions, names, statics, attrs, extra):
@@ -207,17 +254,19 @@ def _create_file(path, positions, names, statics, attrs, extra):
     with h5netcdf.File(path, "w") as f:
         f.dimensions = {"time": None, "particle": n_particles, "well": len(names)}
         f.attrs.update({"Conventions": "CF-1.8", "resim_output_version": FORMAT_VERSION,
-                        "rate_sign_convention": RATE_SIGN, **attrs})
+                        "rate_sign_convention": RATE_SIGN, "run_status": STATUS_RUNNING,
+                        **attrs})
         time = _create_variable(f, "time", TIME_SPEC, dimension, fillvalue=np.nan)
         time.attrs["axis"] = "T"
         _create_variable(f, "well", WELL_SPEC, dimension)[:] = np.array(names, dtype=object)
         for axis, column in zip(COORDINATE_NAMES, positions.T):
-            _create_variable(f, axis, _coordinate_spec(axis), dimension)[:] = column
+            _create_variable(f, axis, coordinate_spec(axis), dimension)[:] = column
         for name, values in statics.items():
             _create_variable(f, name, STATIC_VARIABLES[name], dimension)[:] = values
         for name, spec in RECORD_VARIABLES.items():
             variable = _create_variable(f, name, spec, dimension)
             variable.attrs.update(extra.get(name, {}))
+        _create_variable(f, "record_checksum", CHECKSUM_SPEC, dimension)
         f.flush()
 
 
@@ -231,104 +280,6 @@ def _create_variable(f, name, spec, dimension, fillvalue=None):
     return variable
 
 
-# ----------------------------------------------------------------------------- validation
-
-def _check_positions(particle_positions):
-    positions = np.asarray(particle_positions, dtype=float)
-    if positions.ndim != 2 or not 1 <= positions.shape[1] <= 3 or positions.shape[0] == 0:
-        raise ValueError(f"particle_positions must have shape (N, d) with N >= 1 and d in "
-                         f"1..3; got {positions.shape}")
-    if not np.isfinite(positions).all():
-        raise ValueError("particle_positions must be finite")
-    return positions
-
-
-def _check_well_names(well_names):
-    names = [str(name) for name in well_names]
-    if any(not name for name in names):
-        raise ValueError(f"well names must be non-empty strings; got {names}")
-    if len(set(names)) != len(names):
-        duplicates = sorted({name for name in names if names.count(name) > 1})
-        raise ValueError(f"well names must be unique; repeated: {duplicates}")
-    return names
-
-
-def _check_particle_attrs(particle_attrs, n_particles):
-    checked = {}
-    for name, values in particle_attrs.items():
-        if name not in STATIC_VARIABLES:
-            raise ValueError(f"unknown particle attribute {name!r}; valid names: "
-                             f"{sorted(STATIC_VARIABLES)}")
-        checked[name] = _check_shape(name, values, (n_particles,), STATIC_VARIABLES[name])
-    return checked
-
-
-def _check_variable_attrs(variable_attrs):
-    unknown = sorted(set(variable_attrs) - set(RECORD_VARIABLES))
-    if unknown:
-        raise ValueError(f"variable attributes for unknown record variables {unknown}; valid "
-                         f"names: {sorted(RECORD_VARIABLES)}")
-    return variable_attrs
-
-
-def _check_global_attrs(global_attrs):
-    for key in global_attrs:
-        if not isinstance(key, str) or not key:
-            raise ValueError(f"global attribute names must be non-empty strings; got {key!r}")
-    return {key: str(value) for key, value in global_attrs.items()}
-
-
-def _check_record(record, n_particles, n_wells):
-    """All record variables as arrays of their stored shape; missing ones filled."""
-    unknown = sorted(set(record) - set(RECORD_VARIABLES))
-    if unknown:
-        raise ValueError(f"unknown record variables {unknown}; valid names: "
-                         f"{sorted(RECORD_VARIABLES)}")
-    sizes = {"particle": (n_particles,), "well": (n_wells,), None: ()}
-    values = {}
-    for name, spec in RECORD_VARIABLES.items():
-        shape = sizes[spec.dimensions[1] if len(spec.dimensions) > 1 else None]
-        if name in record:
-            values[name] = _check_shape(name, record[name], shape, spec)
-        else:
-            values[name] = np.full(shape, MISSING_INTEGER if spec.is_integer else np.nan)
-    return values
-
-
-def _check_shape(name, values, shape, spec):
-    array = np.asarray(values)
-    if array.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}; got {array.shape}")
-    if spec.is_integer:
-        if not np.all(np.isfinite(array)) or not np.all(array == np.round(array)):
-            raise ValueError(f"{name} must hold integers; got {array.tolist()}")
-        return array.astype(spec.dtype)
-    return array.astype(float)
-
-
-def _check_time(time_seconds):
-    time_seconds = float(time_seconds)
-    if not np.isfinite(time_seconds):
-        raise ValueError(f"time_seconds must be finite; got {time_seconds!r}")
-    return time_seconds
-
-
-def _check_increasing(f, index, time_seconds):
-    if index == 0:
-        return
-    last = float(f.variables["time"][index - 1])
-    if not time_seconds > last:
-        raise ValueError(f"report times must increase: time_seconds={time_seconds!r} s is not "
-                         f"after the last record's {last!r} s")
-
-
-def _check_is_time_series(f, path):
-    missing = [d for d in ("time", "particle", "well") if d not in f.dimensions]
-    if missing or "resim_output_version" not in f.attrs:
-        raise ValueError(f"{path!s} is not a resim time series (missing dimensions {missing} "
-                         "or attribute resim_output_version)")
-
-
 # ----------------------------------------------------------------------------- reading
 
 def open_results(path):
@@ -337,24 +288,68 @@ def open_results(path):
         return dataset.load()
 
 
+@dataclass(frozen=True)
+class RunFileInfo:
+    """What a run file says of itself: its format version, ``run_status``, the parsed
+    ``run_fingerprint`` (dict, or None in files written before it existed), dimensions,
+    complete records and the last record's time [s] (None without records)."""
+
+    version: str
+    status: str | None
+    fingerprint: dict | None
+    n_particles: int
+    n_wells: int
+    n_records: int
+    last_time: float | None
+
+
+def describe(path):
+    """The :class:`RunFileInfo` of the run file at ``path``; FileNotFoundError,
+    :class:`OutputError` (not NetCDF, truncated, damaged) or ValueError (not a resim time
+    series) with the reason otherwise."""
+    import json
+
+    with _open(path, "r") as f:
+        check_is_time_series(f, path)
+        n_records = complete_records(f)
+        last = float(f.variables["time"][n_records - 1]) if n_records else None
+        text = f.attrs.get("run_fingerprint")
+        try:
+            fingerprint = json.loads(text) if text is not None else None
+        except ValueError:
+            raise OutputError(f"{path!s}: its run_fingerprint attribute is not valid JSON; the "
+                              "file is damaged") from None
+        return RunFileInfo(str(f.attrs["resim_output_version"]), f.attrs.get("run_status"),
+                           fingerprint, f.dimensions["particle"].size,
+                           f.dimensions["well"].size, n_records, last)
+
+
 def read_last_state(path):
     """(time [s], {name: last record's array}, number of records) for a restart.
 
     Record arrays have the shapes of :data:`RECORD_VARIABLES` without ``time``. Trailing
     records with a NaN time (interrupted appends) are not counted. A file without records
-    gives (None, {}, 0).
+    gives (None, {}, 0). A last record whose values do not match its ``record_checksum``
+    raises :class:`OutputError`.
     """
     with _open(path, "r") as f:
-        _check_is_time_series(f, path)
-        n_records = _complete_records(f)
+        check_is_time_series(f, path)
+        n_records = complete_records(f)
         if n_records == 0:
             return None, {}, 0
         last = n_records - 1
-        state = {name: np.asarray(f.variables[name][last, ...]) for name in RECORD_VARIABLES}
-        return float(f.variables["time"][last]), state, n_records
+        try:
+            state = {name: np.asarray(f.variables[name][last, ...]) for name in RECORD_VARIABLES}
+            time_seconds = float(f.variables["time"][last])
+            stored = (int(f.variables["record_checksum"][last])
+                      if "record_checksum" in f.variables else None)
+        except (OSError, RuntimeError, KeyError) as error:
+            raise OutputError(f"record {last} of {path!s} cannot be read ({cause(error)}): the "
+                              "file is damaged") from error
+        if stored is not None and stored != record_checksum(time_seconds, state):
+            raise OutputError(f"record {last} (t = {time_seconds:.6g} s) of {path!s} is damaged: "
+                              "its values do not match their checksum (e.g. zero-filled by a "
+                              "full disk)")
+        return time_seconds, state, n_records
 
 
-def _complete_records(f):
-    times = np.asarray(f.variables["time"][:])
-    finite = np.flatnonzero(np.isfinite(times))
-    return int(finite[-1]) + 1 if finite.size else 0

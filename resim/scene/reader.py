@@ -182,7 +182,7 @@ def read_schedule(table, where="schedule"):
 
 def read_particles(table, where="particles"):
     """:class:`~resim.scene.model.Particles` of the [particles] table."""
-    check_keys(table, where, {"spacing", "jitter", "smoothing", "layout", "seed"},
+    check_keys(table, where, {"spacing", "jitter", "smoothing", "layout", "seed", "max_memory"},
                required=("spacing",))
     defaults = Particles(spacing=1.0)
     return Particles(
@@ -192,6 +192,7 @@ def read_particles(table, where="particles"):
                                 default=defaults.smoothing),
         layout=read_choice(table, "layout", LAYOUTS, where, default=defaults.layout),
         seed=read_integer(table, "seed", where, default=defaults.seed, minimum=0),
+        max_memory=read_quantity(table, "max_memory", "memory", where, default=None),
     )
 
 

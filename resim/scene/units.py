@@ -50,6 +50,7 @@ DIMENSIONS = {
     "dimensionless": ("dimensionless", "0.2"),
     "inverse pressure": ("1/Pa", "1e-5 1/bar"),
     "acceleration": ("m/s**2", "9.80665 m/s^2"),
+    "memory": ("byte", "16 GiB"),
 }
 """Dimension name -> (SI unit, example shown in error messages)."""
 

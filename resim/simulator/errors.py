@@ -3,3 +3,7 @@
 
 class SimulationError(RuntimeError):
     """The run cannot continue (e.g. a step below the minimum); what it reported is kept."""
+
+
+class IllPosedError(SimulationError):
+    """The run is not well posed at some time (e.g. nothing fixes the pressure level)."""

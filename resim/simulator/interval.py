@@ -33,6 +33,8 @@ class Interval:
     end_time: float = np.inf     # a time-dependent interval's planned end [s]
     start_pressure: np.ndarray | None = None
     pressure_rate: np.ndarray | None = None   # (N,) dp/dt over a time-dependent interval [Pa/s]
+    oil_injection_rate: float = 0.0  # oil entering from outside [m^3/s] (a cross-flowing
+                                     # producer, a pressure face taking fluid in)
 
     def pressure_at(self, time):
         """(N,) [Pa] the pressure at ``time`` [s]: p_n + (t - t_n) dp/dt in a time-dependent
@@ -67,6 +69,7 @@ def build_interval(setup, state, update):
     interval = Interval(result.pressure, rates, result.well_bhp, transport,
                         float(external[0].sum()), state.saturation.copy(), state.time,
                         update.correction)
+    interval.oil_injection_rate = float((external[1] - external[0]).sum())
     if pressure_rate is not None:
         interval.end_time = state.time + update.length
         interval.start_pressure = state.pressure.copy()

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..effects import StepLimit
+from .interrupts import NEVER
 from .pressure_update import update_pressure
 from .schedule import is_report_time
 
@@ -21,19 +22,20 @@ class PressureReport:
     limiting_effect: str = StepLimit.REPORT
 
 
-def run_pressure_only(setup, state, on_report):
+def run_pressure_only(setup, state, on_report, stops=NEVER):
     """Mode "pressure": pressure solves only, no fluxes and no transport.
 
     Incompressible: one solve at the initial saturation, one report. Time-dependent: the
     pressure diffuses by backward-Euler steps of ``numerics.pressure_interval`` (cut at the
     report times) from the initial pressure, reported at t = 0 and every report time.
+    stops: checked after every solve (a stop writes no record of its own here).
     """
     if not setup.effects.time_dependent:
         update = _apply(state, update_pressure(setup, state, consistent=True))
         state.pressure = update.result.pressure
         _report(state, _pressure_report(update), on_report)
         return state
-    at_wells = np.array([state.pressure[w.particle] for w in setup.wells])
+    at_wells = np.array([w.pressure(state.pressure) for w in setup.wells])
     _report(state, PressureReport(state.pressure, np.zeros(len(setup.wells)), at_wells, 0.0),
             on_report)
     end, every = setup.case.schedule.end, setup.case.schedule.report_every
@@ -43,6 +45,7 @@ def run_pressure_only(setup, state, on_report):
         state.pressure = update.result.pressure
         if is_report_time(state.time, every) or state.time >= end * (1 - 1e-12):
             _report(state, _pressure_report(update), on_report)
+        stops.check()
     return state
 
 

@@ -81,12 +81,14 @@ class WellPressureProblem:
     def linear_system(self, unknowns):
         assembled, factor = self.assembled(unknowns)
         mobility = self.terms.total_mobility_at(factor)
-        well_source, diagonal = well_terms(self.wells, self.controls, mobility, self.bulk_volumes)
+        well_source, diagonal, block = well_terms(self.wells, self.controls, mobility,
+                                                  self.bulk_volumes)
         if self.terms.accumulation is not None:
             diagonal = diagonal + self.terms.accumulation
         return self.system.reduced_from(
             self.system.with_diagonal(assembled.matrix, diagonal),
-            self.source + assembled.source + well_source, has_sink=bool(diagonal.any()))
+            self.source + assembled.source + well_source, has_sink=bool(diagonal.any()),
+            block=block)
 
 
     def departure_rhs(self, reduced, rhs, start):
@@ -96,15 +98,18 @@ class WellPressureProblem:
         eps phi c_t / dt |p| in every row."""
         assembled, _ = self.assembled(None)
         mobility = self.terms.total_mobility_at(None)
-        well_source, diagonal = well_terms(self.wells, self.controls, mobility, self.bulk_volumes)
+        well_source, diagonal, block = well_terms(self.wells, self.controls, mobility,
+                                                  self.bulk_volumes)
         plain, plain_rhs = self.system.reduced_from(
             self.system.with_diagonal(assembled.matrix, diagonal),
             self.source + (assembled.source - self.terms.accumulation_source) + well_source,
-            has_sink=True)
+            has_sink=True, block=block)
         # the operator carries no flux for a constant: apply it to start - level (a pressure
         # level of 1e7 Pa would leave its round-off in every row), the wells to the level too
         level = float(np.median(start))
-        return plain_rhs - plain @ (start - level) - diagonal[self.system.free] * level
+        wells_on_level = diagonal if block is None else \
+            diagonal + np.asarray(block.sum(axis=1)).ravel()
+        return plain_rhs - plain @ (start - level) - wells_on_level[self.system.free] * level
 
 
 def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effects):

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..constants import SECONDS_PER_DAY
+from .errors import IllPosedError
 from .pressure_equation import PressureTerms
 from .pressure_solve import solve_with_wells
 from .schedule import pressure_step_length
@@ -89,6 +91,7 @@ def update_pressure(setup, state, consistent=False):
                 terms.same_upwinding(result.pressure):
             break
         directions, controls = result.pressure, result.controls
+    check_pressure_datum(setup, result.controls, state.time)
     if setup.system.conservative:
         return _conservative_update(setup, terms, result, state.pressure, length, solves,
                                     nonlinear)
@@ -98,6 +101,27 @@ def update_pressure(setup, state, consistent=False):
                               pressure_rate)
     rates, correction = _balanced_rates(setup, result.well_rates, result.controls)
     return PressureUpdate(result, rates, correction, solves, nonlinear)
+
+
+CONTROL_NAMES = {WellControl.RATE: "rate", WellControl.BHP: "bhp", WellControl.SHUT: "shut"}
+
+
+def check_pressure_datum(setup, controls, time):
+    """Raise :class:`IllPosedError` if nothing fixes the pressure level of an
+    incompressible run: no open BHP well and no pressure face (a closed reservoir without
+    wells, driven by gravity or capillarity, keeps its level from the initial pressure)."""
+    if setup.effects.time_dependent or setup.fixed_pressure.any() or not setup.wells:
+        return
+    if any(int(c) == WellControl.BHP for c in controls):
+        return
+    wells = ", ".join(f"{w.name}: {CONTROL_NAMES[WellControl(int(c))]}"
+                      for w, c in zip(setup.wells, controls))
+    raise IllPosedError(
+        f"at t = {time / SECONDS_PER_DAY:.6g} day no open well holds a bottom-hole pressure "
+        f"({wells}) and no boundary face fixes a pressure: the pressure of an incompressible "
+        "reservoir then has no level, and a net rate has nowhere to go. Give a well a 'bhp', "
+        "let a shut producer cross-flow (allow_crossflow = true), add a [[boundary]] of type "
+        "'pressure', or make the reservoir compressible (effects)")
 
 
 def _conservative_update(setup, terms, result, old_pressure, length, solves, nonlinear):
@@ -127,7 +151,7 @@ def _shift_level(setup, terms, result, old_pressure):
     mobility = terms.total_mobility_at(result.factor)
     change = result.change if result.change is not None and terms.steps_from_old_pressure \
         else result.pressure - old_pressure
-    bhp_response = sum(w.index * mobility[w.particle]
+    bhp_response = sum(w.productivity(mobility)
                        for w, control in zip(setup.wells, result.controls)
                        if control == WellControl.BHP)
     inflow = result.well_rates.sum() + setup.face_inflow.sum()
@@ -158,7 +182,7 @@ def _conserve_volume(setup, terms, result, old_pressure, length):
     mobility = terms.total_mobility_at(result.factor)
     change = result.pressure - old_pressure
     weight = np.abs(change) + CORRECTION_SPREAD * np.abs(change).max() + 1e-300
-    bhp_response = sum(w.index * mobility[w.particle] * weight[w.particle]
+    bhp_response = sum(w.productivity(mobility) * (w.weights @ weight[w.particles])
                        for w, control in zip(setup.wells, result.controls)
                        if control == WellControl.BHP)
     inflow = result.well_rates.sum() + setup.face_inflow.sum()

@@ -52,7 +52,7 @@ def record(setup, state, interval):
     outflow = interval.transport.external_outflow if interval.transport is not None else \
         external_terms(setup.wells, interval.well_rates, fraction, setup.cloud.n_particles)[2]
     field_water = float(outflow @ fraction)
-    field_oil = float(outflow @ (1.0 - fraction))
+    field_oil = float(outflow @ (1.0 - fraction)) - getattr(interval, "oil_injection_rate", 0.0)
     balance = water_balance(setup, state)
     return {
         "pressure": state.pressure,
@@ -70,7 +70,7 @@ def record(setup, state, interval):
         "field_oil_rate": field_oil,
         "field_water_rate": field_water,
         "field_water_cut": field_water / (field_water + field_oil)
-        if field_water + field_oil > 0 else 0.0,
+        if field_water + field_oil > 0 and field_oil >= 0 else 0.0,
         "cumulative_oil": state.oil_produced,
         "recovery_factor": state.oil_produced / oil_in_place(setup),
         "cumulative_water_injected": state.water_injected,

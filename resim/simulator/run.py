@@ -6,19 +6,35 @@ a run that fails keeps what it wrote. ``restart=True`` continues from the last r
 existing output file and reproduces the continuous run (the pressure is always updated
 at report times). The BLAS thread limit of :mod:`resim.pressure.threads` holds for the
 run and is lifted after it.
+
+What may be written (:mod:`resim.io.guard`): never an input of the run, a directory or a
+device; an existing file only if it is a finished run of the same case, or with
+``overwrite=True``; one run per output at a time (a lock held for the run's life). The file
+carries the run's fingerprint (:mod:`resim.simulator.fingerprint`) and its status
+(``running`` until it ends ``complete``, ``stopped`` by a signal or ``failed``), which
+``restart`` checks. SIGINT and SIGTERM stop the run at the next safe point: the state
+reached is written as one more record, and :class:`RunInterrupted` says where it stopped.
 """
 
+import logging
 import os
 import tempfile
 import time as clock
 from pathlib import Path
 
+import numpy as np
+
 from ..constants import SECONDS_PER_DAY
-from ..io.netcdf import TimeSeriesWriter, open_results, read_last_state
+from ..io.guard import OutputError, OutputLock, check_output_path
+from ..io.netcdf import (STATUS_COMPLETE, TimeSeriesWriter, describe, open_results,
+                         read_last_state, set_attributes)
 from ..pressure.threads import limited_blas
 from ..scene.reader import load_case
 from . import stepper
+from .fingerprint import differences, encode, run_fingerprint
+from .interrupts import RunInterrupted, stop_requests
 from .pressure_mode import run_pressure_only
+from .pressure_update import check_pressure_datum
 from .records import (global_attributes, record, state_from_record, static_arrays,
                       variable_attributes)
 from .schedule import pvi
@@ -26,61 +42,67 @@ from .setup import build_setup
 from .state import initial_state
 from .summary import RunSummary
 
+log = logging.getLogger("resim")
 
-def run(case_or_path, output=None, *, restart=False, progress=False, return_summary=False):
+
+class RestartError(ValueError):
+    """``restart`` refused: the file is missing, damaged, or not this case's run."""
+
+
+def run(case_or_path, output=None, *, restart=False, overwrite=False, progress=False,
+        return_summary=False):
     """Run a case (a :class:`resim.Case` or a scene path); returns the xarray Dataset.
 
     output: NetCDF path (None: a temporary file, loaded into memory and removed);
-    restart: continue from the last record of ``output``; progress: show a tqdm bar and
-    print the summary; return_summary: return (Dataset, :class:`RunSummary`).
+    restart: continue from the last record of ``output`` (a finished run with the same
+    schedule is left as it is); overwrite: replace an existing ``output`` that is not a
+    finished run of this case; progress: show a tqdm bar and print the summary;
+    return_summary: return (Dataset, :class:`RunSummary`).
     """
     case = load_case(case_or_path) if isinstance(case_or_path, (str, os.PathLike)) else case_or_path
     temporary = output is None
     if temporary:
-        handle, output = tempfile.mkstemp(suffix=".nc")
-        os.close(handle)
-        os.remove(output)
+        directory = tempfile.mkdtemp(prefix="resim-")
+        output = os.path.join(directory, "run.nc")
     try:
         with limited_blas():
-            summary = _run_to_file(case, Path(output), restart, progress)
+            summary = _run_to_file(case, Path(output), restart, overwrite, progress)
         dataset = open_results(output)
-        if temporary:
-            dataset = dataset.load()
-            dataset.close()
     finally:
-        if temporary and os.path.exists(output):
-            os.remove(output)
+        if temporary:
+            for leftover in (output, output + ".lock"):
+                if os.path.exists(leftover):
+                    os.remove(leftover)
+            os.rmdir(directory)
     return (dataset, summary) if return_summary else dataset
 
 
-def _run_to_file(case, path, restart, progress):
+def _run_to_file(case, path, restart, overwrite, progress):
     started = clock.perf_counter()
     if restart and case.mode == "pressure":
         raise ValueError("restart: a pressure-only scene has no time series to continue; run it "
                          "again instead")
+    check_output_path(path, input_files(case))
     setup = build_setup(case)
-    timers = stepper.Timers()
-    if restart:
-        state = state_from_record(setup, *read_last_state(path))
-        writer = TimeSeriesWriter.reopen(path)
-    else:
-        state = initial_state(setup)
-        writer = TimeSeriesWriter(path, setup.cloud.points, [w.name for w in setup.wells],
-                                  global_attributes(case, setup), static_arrays(setup),
-                                  overwrite=True, variable_attrs=variable_attributes())
-    recorder = _Recorder(setup, writer, timers)
-    if case.mode == "pressure":
-        start = clock.perf_counter()
-        state = run_pressure_only(setup, state, recorder)
-        timers.pressure = clock.perf_counter() - start - timers.output
-    else:
-        bar = _progress_bar(setup, state) if progress else None
-        try:
-            state = stepper.run_intervals(setup, state, recorder, timers,
-                                          progress=None if bar is None else bar.update_to)
-        finally:
-            if bar is not None:
-                bar.close()
+    fingerprint = run_fingerprint(case, setup)
+    with OutputLock(path, case.name):
+        if restart:
+            state, writer = _restart(setup, path, fingerprint)
+            if writer is None:
+                return _finished_summary(setup, state, started)
+        else:
+            check_pressure_datum(setup, initial_state(setup).controls, 0.0)
+            _check_replace(path, fingerprint, overwrite)
+            state = initial_state(setup)
+            attrs = {**global_attributes(case, setup), "run_fingerprint": encode(fingerprint)}
+            writer = TimeSeriesWriter(path, setup.cloud.points, [w.name for w in setup.wells],
+                                      attrs, static_arrays(setup), overwrite=True,
+                                      variable_attrs=variable_attributes())
+        timers = stepper.Timers()
+        recorder = _Recorder(setup, writer, timers)
+        state = _advance(setup, state, recorder, timers, progress, path)
+        writer.close()
+        set_attributes(path, run_status=STATUS_COMPLETE)
     summary = RunSummary(state.steps, state.pressure_solves, state.reports, timers.pressure,
                          timers.transport, timers.output, clock.perf_counter() - started,
                          recorder.max_balance, len(timers.failures), state.conservation_error,
@@ -90,6 +112,178 @@ def _run_to_file(case, path, restart, progress):
     if progress:
         print(summary.text())
     return summary
+
+
+def _advance(setup, state, recorder, timers, progress, path):
+    """Run from ``state`` to the end under the stop requests; the file's status says how it
+    ended when it does not end complete."""
+    writer = recorder.writer
+    try:
+        with stop_requests() as stops:
+            if setup.case.mode == "pressure":
+                start = clock.perf_counter()
+                state = run_pressure_only(setup, state, recorder, stops)
+                timers.pressure = clock.perf_counter() - start - timers.output
+                return state
+            bar = _progress_bar(setup, state) if progress else None
+            try:
+                return stepper.run_intervals(setup, state, recorder, timers, stops=stops,
+                                             progress=None if bar is None else bar.update_to)
+            finally:
+                if bar is not None:
+                    bar.close()
+    except RunInterrupted as stop:
+        _stop_record(recorder, stop)
+        writer.close()
+        stop.time, stop.records, stop.path = stop.state.time, writer.written, path
+        stop.pvi = pvi(setup, stop.state)
+        set_attributes(path, run_status=f"stopped by {stop.signal_name} at t = "
+                                        f"{stop.state.time:.9g} s")
+        raise
+    except BaseException as error:
+        reason = f"{type(error).__name__}: {error}".splitlines()[0][:500]
+        try:
+            writer.close(wait=5.0)
+        except OutputError:
+            pass
+        try:
+            set_attributes(path, delays=(0.1,), run_status=f"failed: {reason}")
+        except (OutputError, OSError, ValueError):
+            pass            # the file is gone or cannot take it: the error says why
+        raise
+
+
+def _stop_record(recorder, stop):
+    """The state a stopped run reached, as one more record (if it moved since the last)."""
+    state, interval = getattr(stop, "state", None), getattr(stop, "interval", None)
+    if state is None or interval is None:
+        return
+    last = recorder.writer.last_time
+    if last is not None and not state.time > last:
+        return
+    state.reports += 1
+    recorder(state, interval)
+
+
+def _check_replace(path, fingerprint, overwrite):
+    """An existing output may be replaced only if it is a finished run of this case, or
+    with ``overwrite``; otherwise OutputError says what it is and what to do."""
+    if overwrite or not path.exists():
+        return
+    try:
+        info = describe(path)
+    except (OutputError, ValueError, OSError):
+        raise OutputError(f"output {path} exists and is not a resim run file; it is not "
+                          "overwritten: choose another output or pass --overwrite "
+                          "(overwrite=True)") from None
+    fixed, _ = differences(info.fingerprint, fingerprint)
+    if info.fingerprint is None or fixed:
+        what = "a run of another case" if info.fingerprint else "a run file without a fingerprint"
+        detail = f" (differs in: {', '.join(fixed)})" if info.fingerprint else ""
+        raise OutputError(f"output {path} exists and holds {what}{detail}; it is not "
+                          "overwritten: choose another output or pass --overwrite "
+                          "(overwrite=True)")
+    if info.status != STATUS_COMPLETE:
+        end = "" if info.last_time is None else \
+            f", records to t = {info.last_time / SECONDS_PER_DAY:.6g} day"
+        raise OutputError(f"output {path} holds an unfinished run of this case (status "
+                          f"{info.status!r}, {info.n_records} records{end}); continue it with "
+                          "--restart (restart=True), or pass --overwrite (overwrite=True) to "
+                          "start again")
+    log.info("replacing the finished run of this case in %s", path)
+
+
+def _restart(setup, path, fingerprint):
+    """(state, writer) to continue the run in ``path``; writer None if it is finished and
+    the schedule is unchanged. RestartError with the reason when it cannot continue."""
+    try:
+        info = describe(path)
+    except FileNotFoundError:
+        raise RestartError(f"restart: no output file {path} to continue; run without --restart "
+                           "to start") from None
+    except (OutputError, ValueError, OSError) as error:
+        raise RestartError(f"restart: {error}") from None
+    if info.fingerprint is None:
+        raise RestartError(f"restart: {path} has no run fingerprint (written by resim before "
+                           "output version 2, or not by resim run), so it cannot be checked "
+                           "against the case; run again without --restart")
+    n = setup.cloud.n_particles
+    if info.n_particles != n or info.n_wells != len(setup.wells):
+        raise RestartError(f"restart: {path} holds {info.n_particles} particles and "
+                           f"{info.n_wells} wells, the case has {n} particles and "
+                           f"{len(setup.wells)} wells: it is another case's run")
+    fixed, free = differences(info.fingerprint, fingerprint)
+    if fixed:
+        raise RestartError(f"restart: {path} is a run of another case: it differs from this "
+                           f"case in its {', '.join(fixed)}; restart only continues the same "
+                           "case")
+    if info.status == STATUS_COMPLETE and "schedule" not in free:
+        state = state_from_record(setup, *_last_state(path))
+        return state, None
+    if free:
+        log.info("restart: %s changed since %s was written; continuing with the new values",
+                 " and ".join(free), path)
+    time, values, count = _last_state(path)
+    if count == 0:
+        state = initial_state(setup)
+    else:
+        state = state_from_record(setup, time, values, count)
+        _check_record_state(setup, state, path, count)
+    set_attributes(path, run_status="running", run_fingerprint=encode(fingerprint))
+    return state, TimeSeriesWriter.reopen(path)
+
+
+def _last_state(path):
+    try:
+        return read_last_state(path)
+    except OutputError as error:
+        raise RestartError(f"restart: {error}; it cannot be continued: run again without "
+                           "--restart (with --overwrite)") from None
+
+
+def _check_record_state(setup, state, path, count):
+    """The last record must be a physical state (in the saturation bounds, finite)."""
+    low, high = setup.saturation_bounds()
+    s = state.saturation
+    if not np.all(np.isfinite(s)) or s.min() < low or s.max() > high or \
+            not np.isfinite(state.time):
+        raise RestartError(f"restart: the last record ({count - 1}) of {path} holds saturations "
+                           f"from {np.nanmin(s):.6g} to {np.nanmax(s):.6g}, outside the "
+                           f"accepted [{low:.6g}, {high:.6g}]: the file is damaged; it cannot "
+                           "be continued")
+
+
+def _finished_summary(setup, state, started):
+    log.info("restart: the run is finished; nothing to continue")
+    return RunSummary(state.steps, state.pressure_solves, state.reports, 0.0, 0.0, 0.0,
+                      clock.perf_counter() - started, 0.0, 0, state.conservation_error,
+                      setup.system.conservative, tuple(setup.effects.names),
+                      tuple(setup.effects.terms), {}, state.nonlinear_iterations,
+                      finished_already=True)
+
+
+def input_files(case):
+    """Every file path a case was read from (scene, model, property files)."""
+    found = []
+    _collect_paths(case, found, set())
+    return found
+
+
+def _collect_paths(value, found, seen):
+    if id(value) in seen:
+        return
+    seen.add(id(value))
+    if isinstance(value, Path):
+        found.append(value)
+    elif isinstance(value, dict):
+        for item in value.values():
+            _collect_paths(item, found, seen)
+    elif isinstance(value, (list, tuple)):
+        for item in value:
+            _collect_paths(item, found, seen)
+    elif hasattr(value, "__dict__") and not isinstance(value, type):
+        for item in vars(value).values():
+            _collect_paths(item, found, seen)
 
 
 class _Recorder:

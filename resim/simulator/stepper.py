@@ -25,6 +25,7 @@ import numpy as np
 from ..effects import StepLimit
 from ..pressure.linear_solvers import LinearSolverError
 from .errors import SimulationError
+from .interrupts import NEVER, RunInterrupted
 from .interval import build_interval, step_limit
 from .pressure_update import update_pressure
 from .schedule import next_target
@@ -59,8 +60,23 @@ def pressure_interval(setup, state, consistent=False):
     return interval
 
 
-def run_intervals(setup, state, on_report, timers, progress=None):
-    """Run from ``state`` to the end, calling ``on_report(state, interval)`` at each report."""
+def run_intervals(setup, state, on_report, timers, progress=None, stops=NEVER):
+    """Run from ``state`` to the end, calling ``on_report(state, interval)`` at each report.
+
+    stops: :class:`resim.simulator.interrupts.StopRequests`, checked after every sub-step and
+    pressure update; the :class:`RunInterrupted` it raises carries the ``state`` reached and
+    its ``interval`` (the pressure there, for a time-dependent run, at the state's time).
+    """
+    try:
+        return _run_intervals(setup, state, on_report, timers, progress, stops)
+    except RunInterrupted as stop:
+        stop.state, stop.interval = stop.reached
+        if stop.interval is not None and stop.interval.pressure_rate is not None:
+            stop.state.pressure = stop.interval.pressure_at(stop.state.time)
+        raise
+
+
+def _run_intervals(setup, state, on_report, timers, progress, stops):
     start = clock.perf_counter()
     interval = pressure_interval(setup, state, consistent=True)
     timers.pressure += clock.perf_counter() - start
@@ -73,7 +89,8 @@ def run_intervals(setup, state, on_report, timers, progress=None):
         while True:
             start = clock.perf_counter()
             reached = advance_to(setup, state, interval,
-                                 min(target, saved.time + limit, interval.end_time), timers)
+                                 min(target, saved.time + limit, interval.end_time), timers,
+                                 stops)
             timers.transport += clock.perf_counter() - start
             reached = reached and state.time >= target
             if interval.pressure_rate is not None:
@@ -83,6 +100,8 @@ def run_intervals(setup, state, on_report, timers, progress=None):
                 interval = pressure_interval(setup, state, consistent=reached)
                 timers.pressure += clock.perf_counter() - start
                 break
+            except SimulationError:
+                raise
             except (LinearSolverError, FloatingPointError, RuntimeError) as error:
                 limit = 0.5 * (state.time - saved.time)
                 timers.failures.append((state.time, limit, -1))
@@ -98,6 +117,15 @@ def run_intervals(setup, state, on_report, timers, progress=None):
             _report(state, interval, on_report)
             if is_end:
                 return state
+        _check_stop(stops, state, interval)
+
+
+def _check_stop(stops, state, interval):
+    try:
+        stops.check()
+    except RunInterrupted as stop:
+        stop.reached = (state, interval)
+        raise
 
 
 def _report(state, interval, on_report):
@@ -105,8 +133,9 @@ def _report(state, interval, on_report):
     on_report(state, interval)
 
 
-def advance_to(setup, state, interval, target_time, timers):
-    """Advance the saturation to ``target_time`` [s] or until a pressure update is due.
+def advance_to(setup, state, interval, target_time, timers, stops=NEVER):
+    """Advance the saturation to ``target_time`` [s] or until a pressure update is due (or
+    a stop is requested: :class:`RunInterrupted` after the sub-step).
 
     Returns True when the target was reached (False: the saturation changed by more than
     ``numerics.saturation_change`` or the pressure interval is over).
@@ -149,6 +178,7 @@ def advance_to(setup, state, interval, target_time, timers):
         state.saturation = saturation
         state.time = state.time + dt if target_time - state.time > dt else target_time
         state.steps += 1
+        _check_stop(stops, state, interval)
         change = np.abs(state.saturation - interval.start_saturation).max()
         if change > numerics.saturation_change and state.time < target_time:
             return False
@@ -166,7 +196,8 @@ def _accumulate(setup, state, interval, fraction, dt, new_saturation):
     state.water_injected += dt * interval.injection_rate
     produced = transport.external_outflow * fraction
     state.water_produced += dt * produced.sum()
-    state.oil_produced += dt * (transport.external_outflow * (1.0 - fraction)).sum()
+    state.oil_produced += dt * ((transport.external_outflow * (1.0 - fraction)).sum() -
+                                interval.oil_injection_rate)
     if transport.expansion is not None:
         # the saturations the expansion term used: the old ones, the new ones at the
         # implicit particles

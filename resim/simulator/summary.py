@@ -22,9 +22,13 @@ class RunSummary:
     terms: tuple = ()
     limit_counts: dict = None
     nonlinear_iterations: int = 0
+    finished_already: bool = False   # a restart found the run finished and changed nothing
 
     def text(self):
         """The summary as the few lines ``resim run`` prints."""
+        if self.finished_already:
+            return (f"the run is already finished ({self.reports} reports, {self.steps} "
+                    "transport steps); nothing to continue, the file is unchanged")
         limits = ", ".join(f"{name} {count}" for name, count in
                            sorted((self.limit_counts or {}).items(), key=lambda kv: -kv[1]))
         return (f"effects: {', '.join(self.effects) or 'none'}; terms built: "

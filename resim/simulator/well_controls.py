@@ -20,7 +20,7 @@ def switch_controls(wells, controls, pressure, rates, bhp, shut_now):
     for k, well in enumerate(wells):
         if k in shut_now:
             continue
-        new = next_control(well, controls[k], pressure[well.particle], rates[k], bhp[k])
+        new = next_control(well, controls[k], well.pressure(pressure), rates[k], bhp[k])
         if new == WellControl.SHUT:
             shut_now.add(k)
         new_controls[k] = new

@@ -1,23 +1,34 @@
-"""Wells as source terms: placement, controls, rates and their phase split.
+"""Wells as source terms: placement, connections, controls, rates and their phase split.
 
 Sign convention: a well rate ``q`` [m^3/s] is positive when fluid enters the
 reservoir (injection) and negative for production; the output reports rates positive
 for production (:mod:`resim.simulator.records`).
 
-A well sits in the particle nearest to its position (the particle whose cloud cell
-contains it) with the well index of :mod:`resim.simulator.well_index`. Under rate
-control its rate is a source; under BHP control it is the implicit term
-``q = WI lambda_t (p_bhp - p_I)``. Which control holds is run-time state: it lives in the
-simulator's :class:`~resim.simulator.state.State` (``state.controls``, one
+A well is connected to the particle nearest to its position (the particle whose cloud cell
+contains it) with the well index of :mod:`resim.simulator.well_index`; a wellbore wider
+than that particle's equivalent radius is connected to the group of particles around it
+(:func:`resim.simulator.well_index.well_connection`): particles c with weights w_c (summing
+to one), the group pressure ``p_G = sum w_c p_c`` and mobility ``lambda_G = sum w_c
+lambda_c``, and the index J of the group. Under BHP control the well's rate is
+``q = J lambda_G (p_bhp - p_G)``, under rate control q is given; either way connection c
+takes ``w_c q`` (the split under which the group's equivalent radius was measured). A BHP
+group well therefore couples its particles by a small dense block
+(:func:`well_terms`); a well of one particle is the usual diagonal term.
+Which control holds is run-time state: it
+lives in the simulator's :class:`~resim.simulator.state.State` (``state.controls``, one
 :class:`WellControl` per well), never in the wells themselves, which are immutable.
 """
 
+import logging
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
+import scipy.sparse as sp
 
-from .well_index import well_index
+from .well_index import well_connection
+
+log = logging.getLogger("resim")
 
 
 class WellControl(IntEnum):
@@ -30,12 +41,26 @@ class WellControl(IntEnum):
 
 @dataclass(frozen=True, eq=False)
 class PlacedWell:
-    """A well of the case (``spec``: :class:`resim.scene.case.Well`) in its particle, with its
-    well index [m^3]."""
+    """A well of the case (``spec``: :class:`resim.scene.case.Well`) with its connection:
+    particles (G,) (the nearest first), weights (G,) summing to one, index J [m^3]."""
 
     spec: object
-    particle: int
+    particles: np.ndarray
+    weights: np.ndarray
     index: float
+
+    @property
+    def particle(self):
+        """The particle nearest to the well."""
+        return int(self.particles[0])
+
+    def pressure(self, pressure):
+        """The group pressure p_G = sum w_c p_c [Pa] of a pressure (N,)."""
+        return float(self.weights @ pressure[self.particles])
+
+    def productivity(self, total_mobility):
+        """J lambda_G [m^3/(Pa s)] at a total mobility (N,)."""
+        return self.index * float(self.weights @ total_mobility[self.particles])
 
     @property
     def name(self):
@@ -78,10 +103,39 @@ def place_wells(specs, cloud, permeability, thickness, scheme):
     wells = []
     for spec in specs:
         particle = nearest_particle(cloud, spec.position)
-        index = well_index(permeability[particle], thickness, spec.radius, spec.skin,
-                           cloud.spacing, cloud.smoothing_ratio, scheme)
-        wells.append(PlacedWell(spec, particle, index))
+        connection = well_connection(cloud, spec.position, permeability[particle], thickness,
+                                     spec.radius, spec.skin, scheme)
+        wells.append(PlacedWell(spec, np.asarray(connection.particles, dtype=np.int64),
+                                np.asarray(connection.weights, dtype=float),
+                                float(connection.index)))
+    warn_shared_particles(wells, cloud)
     return wells
+
+
+def warn_shared_particles(wells, cloud):
+    """Log a warning (logger "resim") for every pair of wells placed in one particle, naming
+    both wells, the particle, its position and what would separate them."""
+    for k, first in enumerate(wells):
+        for second in wells[k + 1:]:
+            if first.particle == second.particle:
+                log.warning(shared_particle_message(first, second, cloud))
+
+
+def shared_particle_message(first, second, cloud):
+    """The warning text for two wells in one particle (see :func:`warn_shared_particles`)."""
+    i = first.particle
+    apart = float(np.linalg.norm(np.asarray(first.spec.position, dtype=float)
+                                 - np.asarray(second.spec.position, dtype=float)))
+    where = (f"wells {first.name!r} and {second.name!r} are placed in the same particle {i} at "
+             f"{cloud.points[i].tolist()} (they are {apart:.4g} m apart, the particle spacing is "
+             f"{cloud.spacing:.4g} m)")
+    if first.is_injector != second.is_injector:
+        return (f"{where}: an injector and a producer in one particle short-circuit, the "
+                "injected fluid is produced without crossing the reservoir. Move them apart by "
+                "more than the spacing or refine the cloud.")
+    return (f"{where}: they act as one well of their combined rate with one particle pressure. "
+            "Move them apart by more than the spacing or refine the cloud if they are meant to "
+            "be separate.")
 
 
 def initial_controls(wells):
@@ -97,20 +151,33 @@ def nearest_particle(cloud, position):
 
 
 def well_terms(wells, controls, total_mobility, bulk_volumes):
-    """(source (N,) [1/s], diagonal (N,) [1/(Pa s)]) of the wells in the pressure equation,
-    per unit bulk volume: rate wells as sources, BHP wells as implicit terms."""
+    """(source (N,) [1/s], diagonal (N,) [1/(Pa s)], block) of the wells in the pressure
+    equation, per unit bulk volume: rate wells as sources, BHP wells as implicit terms.
+    block: the off-diagonal couplings w_c w_j J lambda_G / V_c (c != j) of BHP group wells,
+    an (N, N) CSR matrix, or None when every BHP well has one particle."""
     n = total_mobility.size
     source = np.zeros(n)
     diagonal = np.zeros(n)
+    rows, cols, values = [], [], []
     for well, control in zip(wells, controls):
-        i = well.particle
+        i, w = well.particles, well.weights
         if control == WellControl.RATE:
-            source[i] += well.sign * well.rate / bulk_volumes[i]
+            np.add.at(source, i, well.sign * well.rate * w / bulk_volumes[i])
         elif control == WellControl.BHP:
-            coefficient = well.index * total_mobility[i] / bulk_volumes[i]
-            diagonal[i] += coefficient
-            source[i] += coefficient * well.active_bhp
-    return source, diagonal
+            coefficient = well.productivity(total_mobility) * w / bulk_volumes[i]
+            np.add.at(diagonal, i, coefficient * w)
+            np.add.at(source, i, coefficient * well.active_bhp)
+            if i.size > 1:
+                couplings = np.outer(coefficient, w)
+                off = ~np.eye(i.size, dtype=bool)
+                rows.append(np.repeat(i, i.size).reshape(i.size, i.size)[off])
+                cols.append(np.tile(i, i.size).reshape(i.size, i.size)[off])
+                values.append(couplings[off])
+    block = None
+    if rows:
+        block = sp.csr_matrix((np.concatenate(values),
+                               (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    return source, diagonal, block
 
 
 def well_rates(wells, controls, pressure, total_mobility):
@@ -118,8 +185,8 @@ def well_rates(wells, controls, pressure, total_mobility):
     rates = np.zeros(len(wells))
     bhp = np.zeros(len(wells))
     for k, (well, control) in enumerate(zip(wells, controls)):
-        p = pressure[well.particle]
-        productivity = well.index * total_mobility[well.particle]
+        p = well.pressure(pressure)
+        productivity = well.productivity(total_mobility)
         if control == WellControl.RATE:
             rates[k] = well.sign * well.rate
             bhp[k] = p + rates[k] / productivity
@@ -135,29 +202,32 @@ def phase_rates(wells, rates, fraction):
     """(water (W,), oil (W,)) [m^3/s], positive for production, of well rates (W,) [+ into
     the reservoir] with the water fractional flow (N,) of the reservoir.
 
-    A producing well takes the fluid of its particle (water fraction f_I); an injector
-    injects water; a producer that cross-flows into the reservoir puts back its
-    particle's fluid.
+    Each connection carries w_c q. A producing well takes the fluid of its particles (water
+    fraction f_c); an injector injects water; a producer that cross-flows into the
+    reservoir puts back its particles' fluid.
     """
     water = np.zeros(len(wells))
     oil = np.zeros(len(wells))
     for k, (well, rate) in enumerate(zip(wells, rates)):
-        share = 1.0 if (rate > 0 and well.is_injector) else fraction[well.particle]
+        share = 1.0 if (rate > 0 and well.is_injector) else \
+            float(well.weights @ fraction[well.particles])
         water[k] = -rate * share + 0.0      # + 0.0: no negative zeros
         oil[k] = -rate * (1.0 - share) + 0.0
     return water, oil
 
 
 def external_terms(wells, rates, fraction, n_particles):
-    """(water entering (N,), total entering (N,), total leaving (N,)) [m^3/s] through the wells."""
+    """(water entering (N,), total entering (N,), total leaving (N,)) [m^3/s] through the
+    wells' connections (w_c q each)."""
     water_in = np.zeros(n_particles)
     total_in = np.zeros(n_particles)
     leaving = np.zeros(n_particles)
-    water, _ = phase_rates(wells, rates, fraction)
-    for well, rate, water_rate in zip(wells, rates, water):
+    for well, rate in zip(wells, rates):
+        i, flows = well.particles, rate * well.weights
         if rate > 0:
-            total_in[well.particle] += rate
-            water_in[well.particle] -= water_rate
+            water_share = 1.0 if well.is_injector else fraction[i]
+            np.add.at(total_in, i, flows)
+            np.add.at(water_in, i, flows * water_share)
         else:
-            leaving[well.particle] -= rate
+            np.add.at(leaving, i, -flows)
     return water_in, total_in, leaving

@@ -147,6 +147,7 @@ def test_an_interrupted_append_is_ignored_and_overwritten(tmp_path):
     writer.append(DAY, record(1))
     with h5netcdf.File(path, "a") as f:  # a crash after extending, before writing the time
         f.resize_dimension("time", 3)
+    writer = TimeSeriesWriter.reopen(path)        # the next process (a restart)
     assert read_last_state(path)[2] == 2 and writer.n_records == 2
     writer.append(2 * DAY, record(2))
     dataset = open_results(path)

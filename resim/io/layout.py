@@ -1,0 +1,222 @@
+"""The layout of a resim run file: its variables, their units and shapes, and the checks of
+what is written into them (see :mod:`resim.io.netcdf` for the file as a whole).
+
+:data:`RECORD_VARIABLES` and :data:`STATIC_VARIABLES` name every variable with its
+dimensions, units and long name; :func:`record_checksum` is the CRC-32 stored with each
+record; the ``check_*`` functions turn a caller's arrays into what is stored, or raise
+ValueError naming the variable, the shape or the value.
+"""
+
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+FORMAT_VERSION = "2"
+MISSING_INTEGER = -1
+"""Stored for an integer record variable that a record did not give."""
+
+RATE_SIGN = "positive = produced out of the reservoir, negative = injected into it"
+COORDINATE_NAMES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class VariableSpec:
+    """How one NetCDF variable is stored: dimensions, units, long name and type."""
+
+    dimensions: tuple
+    units: str
+    long_name: str
+    dtype: str = "f8"
+
+    @property
+    def is_integer(self):
+        return np.dtype(self.dtype).kind == "i"
+
+
+def _per_particle(units, long_name, dtype="f8"):
+    return VariableSpec(("time", "particle"), units, long_name, dtype)
+
+
+def _per_well(units, long_name, dtype="f8"):
+    return VariableSpec(("time", "well"), units, long_name, dtype)
+
+
+def _scalar(units, long_name, dtype="f8"):
+    return VariableSpec(("time",), units, long_name, dtype)
+
+
+RECORD_VARIABLES = {
+    "pressure": _per_particle("Pa", "pressure"),
+    "water_saturation": _per_particle("1", "water saturation"),
+    "well_water_rate": _per_well("m3/s", f"well surface water rate ({RATE_SIGN})"),
+    "well_oil_rate": _per_well("m3/s", f"well surface oil rate ({RATE_SIGN})"),
+    "well_bhp": _per_well("Pa", "well bottom-hole pressure"),
+    "well_water_cut": _per_well("1", "well water cut (water / liquid production rate)"),
+    "well_cumulative_water": _per_well("m3", f"well cumulative surface water ({RATE_SIGN})"),
+    "well_cumulative_oil": _per_well("m3", f"well cumulative surface oil ({RATE_SIGN})"),
+    "well_control": _per_well("1", "well control (0 rate, 1 bottom-hole pressure, 2 shut)",
+                              "i4"),
+    "pvi": _scalar("1", "pore volumes of water injected"),
+    "water_volume_balance": _scalar("m3", "water volume balance error "
+                                          "(injected + released - produced - change in place)"),
+    "water_volume_balance_relative": _scalar("1", "water volume balance error / pore volume"),
+    "field_oil_rate": _scalar("m3/s", "field surface oil production rate, net of oil "
+                                             "put back (a cross-flowing producer)"),
+    "field_water_rate": _scalar("m3/s", "field surface water production rate"),
+    "field_water_cut": _scalar("1", "field water cut (water / liquid production rate)"),
+    "cumulative_oil": _scalar("m3", "field cumulative surface oil production, net "
+                                          "of oil put back"),
+    "recovery_factor": _scalar("1", "cumulative oil produced / initial oil in place"),
+    "cumulative_water_injected": _scalar("m3", "field cumulative surface water injected"),
+    "pressure_solves": _scalar("1", "pressure solves since the start", "i8"),
+    "conservation_error": _scalar("1", "largest global imbalance of a pressure update since the "
+                                       "start, over the throughput (see the global attribute "
+                                       "conservation)"),
+    "time_steps": _scalar("1", "time steps since the start", "i8"),
+    "nonlinear_iterations": _scalar("1", "nonlinear iterations since the start", "i8"),
+    "step_nonlinear_iterations": _scalar(
+        "1", "nonlinear iterations of the latest pressure update", "i8"),
+    "water_released": _scalar("m3", "water released by expansion and pore compaction since the "
+                                    "start (compressible runs; 0 otherwise)"),
+    "limiting_effect": _scalar("1", "what limited the latest transport step (codes in the "
+                                    "flag_values and flag_meanings attributes)", "i4"),
+}
+"""Every variable a record may give, by name."""
+
+WELL_CONTROLS = {"rate": 0, "bhp": 1, "shut": 2}
+"""Codes of ``well_control``."""
+
+STATIC_VARIABLES = {
+    "volume": VariableSpec(("particle",), "m3", "particle bulk volume"),
+    "pore_volume": VariableSpec(("particle",), "m3", "particle pore volume"),
+    "porosity": VariableSpec(("particle",), "1", "porosity"),
+    "permeability": VariableSpec(("particle",), "m2", "permeability (isotropic or trace / d)"),
+    "region": VariableSpec(("particle",), "1", "material region label", "i4"),
+    "initial_water_saturation": VariableSpec(("particle",), "1", "initial water saturation"),
+}
+"""Static per-particle arrays a writer may store, by name (volumes are m3 in 2D too: a 2D
+model's particles carry its thickness)."""
+
+TIME_SPEC = VariableSpec(("time",), "s", "time since the start of the simulation")
+CHECKSUM_SPEC = VariableSpec(("time",), "1", "CRC-32 of the record's values (see "
+                             "resim.io.netcdf.record_checksum)", "i8")
+WELL_SPEC = VariableSpec(("well",), "", "well name", "str")
+
+
+def coordinate_spec(axis):
+    return VariableSpec(("particle",), "m", f"particle {axis} position")
+
+
+def record_checksum(time_seconds, values):
+    """CRC-32 of a record: its time and its values (the stored dtypes) in the order of
+    :data:`RECORD_VARIABLES`."""
+    checksum = zlib.crc32(np.float64(time_seconds).tobytes())
+    for name, spec in RECORD_VARIABLES.items():
+        array = np.ascontiguousarray(np.asarray(values[name]).astype(spec.dtype))
+        checksum = zlib.crc32(array.tobytes(), checksum)
+    return checksum
+
+
+# ----------------------------------------------------------------------------- validation
+
+def check_positions(particle_positions):
+    positions = np.asarray(particle_positions, dtype=float)
+    if positions.ndim != 2 or not 1 <= positions.shape[1] <= 3 or positions.shape[0] == 0:
+        raise ValueError(f"particle_positions must have shape (N, d) with N >= 1 and d in "
+                         f"1..3; got {positions.shape}")
+    if not np.isfinite(positions).all():
+        raise ValueError("particle_positions must be finite")
+    return positions
+
+
+def check_well_names(well_names):
+    names = [str(name) for name in well_names]
+    if any(not name for name in names):
+        raise ValueError(f"well names must be non-empty strings; got {names}")
+    if len(set(names)) != len(names):
+        duplicates = sorted({name for name in names if names.count(name) > 1})
+        raise ValueError(f"well names must be unique; repeated: {duplicates}")
+    return names
+
+
+def check_particle_attrs(particle_attrs, n_particles):
+    checked = {}
+    for name, values in particle_attrs.items():
+        if name not in STATIC_VARIABLES:
+            raise ValueError(f"unknown particle attribute {name!r}; valid names: "
+                             f"{sorted(STATIC_VARIABLES)}")
+        checked[name] = check_shape(name, values, (n_particles,), STATIC_VARIABLES[name])
+    return checked
+
+
+def check_variable_attrs(variable_attrs):
+    unknown = sorted(set(variable_attrs) - set(RECORD_VARIABLES))
+    if unknown:
+        raise ValueError(f"variable attributes for unknown record variables {unknown}; valid "
+                         f"names: {sorted(RECORD_VARIABLES)}")
+    return variable_attrs
+
+
+def check_global_attrs(global_attrs):
+    for key in global_attrs:
+        if not isinstance(key, str) or not key:
+            raise ValueError(f"global attribute names must be non-empty strings; got {key!r}")
+    return {key: str(value) for key, value in global_attrs.items()}
+
+
+def check_record(record, n_particles, n_wells):
+    """All record variables as arrays of their stored shape; missing ones filled."""
+    unknown = sorted(set(record) - set(RECORD_VARIABLES))
+    if unknown:
+        raise ValueError(f"unknown record variables {unknown}; valid names: "
+                         f"{sorted(RECORD_VARIABLES)}")
+    sizes = {"particle": (n_particles,), "well": (n_wells,), None: ()}
+    values = {}
+    for name, spec in RECORD_VARIABLES.items():
+        shape = sizes[spec.dimensions[1] if len(spec.dimensions) > 1 else None]
+        if name in record:
+            values[name] = check_shape(name, record[name], shape, spec)
+        else:
+            values[name] = np.full(shape, MISSING_INTEGER if spec.is_integer else np.nan)
+    return values
+
+
+def check_shape(name, values, shape, spec):
+    array = np.asarray(values)
+    if array.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}; got {array.shape}")
+    if spec.is_integer:
+        if not np.all(np.isfinite(array)) or not np.all(array == np.round(array)):
+            raise ValueError(f"{name} must hold integers; got {array.tolist()}")
+        return array.astype(spec.dtype)
+    return array.astype(float)
+
+
+def check_time(time_seconds):
+    time_seconds = float(time_seconds)
+    if not np.isfinite(time_seconds):
+        raise ValueError(f"time_seconds must be finite; got {time_seconds!r}")
+    return time_seconds
+
+
+def check_increasing(f, index, time_seconds):
+    if index == 0:
+        return
+    last = float(f.variables["time"][index - 1])
+    if not time_seconds > last:
+        raise ValueError(f"report times must increase: time_seconds={time_seconds!r} s is not "
+                         f"after the last record's {last!r} s")
+
+
+def check_is_time_series(f, path):
+    missing = [d for d in ("time", "particle", "well") if d not in f.dimensions]
+    if missing or "resim_output_version" not in f.attrs:
+        raise ValueError(f"{path!s} is not a resim time series (missing dimensions {missing} "
+                         "or attribute resim_output_version)")
+
+
+def complete_records(f):
+    times = np.asarray(f.variables["time"][:])
+    finite = np.flatnonzero(np.isfinite(times))
+    return int(finite[-1]) + 1 if finite.size else 0
