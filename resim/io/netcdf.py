@@ -234,6 +234,9 @@ def _open(path, mode):
         raise FileNotFoundError(f"no output file at {path!s}")
     if mode != "r" and not os.path.exists(path):
         raise OutputError(f"output {path!s} does not exist (deleted?)")
+    if mode != "r" and not os.access(path, os.W_OK):
+        raise OutputError(f"output {path!s} is not writable (permissions); make it writable or "
+                          "choose another output")
     try:
         return h5netcdf.File(path, mode)
     except OSError as error:

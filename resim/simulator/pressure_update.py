@@ -99,7 +99,8 @@ def update_pressure(setup, state, consistent=False):
         pressure_rate, correction = _conserve_volume(setup, terms, result, state.pressure, length)
         return PressureUpdate(result, result.well_rates, correction, solves, nonlinear, length,
                               pressure_rate)
-    rates, correction = _balanced_rates(setup, result.well_rates, result.controls)
+    rates, correction = _balanced_rates(setup, result.well_rates, result.controls,
+                                        _rate_floor(setup, terms, result))
     return PressureUpdate(result, rates, correction, solves, nonlinear)
 
 
@@ -133,7 +134,8 @@ def _conservative_update(setup, terms, result, old_pressure, length, solves, non
     flux; it changes the storage and the BHP wells' rates), a steady one lets the BHP wells
     take it."""
     if length is None:
-        rates, correction = _balanced_rates(setup, result.well_rates, result.controls)
+        rates, correction = _balanced_rates(setup, result.well_rates, result.controls,
+                                        _rate_floor(setup, terms, result))
         return PressureUpdate(result, rates, correction, solves, nonlinear)
     correction = 0.0
     if not setup.fixed_pressure.any():
@@ -194,13 +196,30 @@ def _conserve_volume(setup, terms, result, old_pressure, length):
     return (result.pressure - old_pressure) / length, float(abs(imbalance) / scale)
 
 
-def _balanced_rates(setup, rates, controls):
+RATE_RESOLUTION = 1e-6
+"""Throughputs below this fraction of J lambda |p_bhp| (a drawdown of 15 Pa at 150 bar) are a
+reservoir at rest: the conservation error is taken over this floor, not over a throughput of
+round-off (both wells of a closed square at 150 bar reported 1.0 before, 2.7e-9 with it)."""
+
+
+def _rate_floor(setup, terms, result):
+    """[m^3/s] the smallest throughput the rates resolve: RATE_RESOLUTION J lambda |p_bhp|
+    of the BHP wells (a reservoir at rest, wells at its pressure, has no throughput and its
+    imbalance is round-off of that size)."""
+    mobility = terms.total_mobility_at(result.factor)
+    return RATE_RESOLUTION * sum(w.productivity(mobility) * abs(w.active_bhp)
+                                 for w, control in zip(setup.wells, result.controls)
+                                 if control == WellControl.BHP)
+
+
+def _balanced_rates(setup, rates, controls, floor=0.0):
     """Rates whose sum balances the domain: the BHP wells absorb the imbalance, discrete
-    (non-conservative schemes) or the solve's round-off (flux forms)."""
+    (non-conservative schemes) or the solve's round-off (flux forms); the relative
+    correction is taken over the throughput, at least ``floor`` [m^3/s]."""
     if setup.fixed_pressure.any():
         return rates, 0.0
     imbalance = rates.sum() + setup.face_inflow.sum()
-    scale = np.abs(rates).sum() + setup.face_inflow.sum()
+    scale = max(np.abs(rates).sum() + setup.face_inflow.sum(), floor)
     free = (np.asarray(controls) == WellControl.BHP) & (rates != 0)
     if not free.any() or scale == 0:
         return rates, 0.0

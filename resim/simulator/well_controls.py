@@ -12,6 +12,12 @@ import numpy as np
 
 from .wells import WellControl
 
+DRAWDOWN_RESOLUTION = 1e-9
+"""A BHP well flows the wrong way only when its drawdown has the wrong sign by more than this
+fraction of its BHP (0.015 Pa at 150 bar; the solved pressures carry ~1e-12 of round-off):
+both wells of a closed reservoir at their common BHP were otherwise shut by the sign of
+round-off, leaving nothing to hold the pressure."""
+
 
 def switch_controls(wells, controls, pressure, rates, bhp, shut_now):
     """(new controls (W,), changed) after the rules; shut_now: indices of wells shut in this
@@ -36,7 +42,11 @@ def next_control(well, control, particle_pressure, rate, bhp):
             return WellControl.BHP
         return WellControl.RATE
     if control == WellControl.BHP:
-        wrong_way = (rate < 0) if injector else (rate > 0)
+        # the drawdown's sign, beyond the pressures' round-off (a well at the reservoir's
+        # pressure is not flowing the wrong way)
+        drawdown = bhp - particle_pressure
+        slack = DRAWDOWN_RESOLUTION * abs(bhp)
+        wrong_way = (drawdown < -slack) if injector else (drawdown > slack)
         if wrong_way and not well.allow_crossflow:
             return WellControl.SHUT
         if well.rate is not None and abs(rate) > well.rate:

@@ -291,6 +291,20 @@ def test_wells_that_shut_each_other_out_are_refused_at_that_event(tmp_path):
         resim.run(case, tmp_path / "x.nc")
 
 
+def test_wells_at_the_reservoir_pressure_leave_it_at_rest(tmp_path):
+    # both wells on BHP 150 bar: before, the recorded pressure and BHP were 0 Pa
+    case = coarse()
+    injector = case.wells[0]
+    injector.rate, injector.bhp_limit, injector.bhp = None, None, 150e5
+    case.schedule.end_pvi, case.schedule.report_every_pvi = None, None
+    case.schedule.end, case.schedule.report_every = 360 * DAY, 90 * DAY
+    dataset, summary = resim.run(case, tmp_path / "rest.nc", return_summary=True)
+    assert np.abs(dataset["pressure"].values / 150e5 - 1).max() <= 1e-12
+    assert np.abs(dataset["well_bhp"].values / 150e5 - 1).max() <= 1e-12
+    assert np.abs(dataset["well_water_rate"].values).max() <= 1e-12    # m3/s
+    assert summary.conservation_error <= 1e-8      # over the rest floor (was 1.0)
+
+
 def test_a_cross_flowing_producer_appears_in_the_well_and_field_volumes(tmp_path):
     # BHP 300 bar above a 250 bar compressible reservoir: the producer puts oil back.
     # Before, its rates and cumulatives were 0 at every record.
