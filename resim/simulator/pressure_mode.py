@@ -5,7 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..effects import StepLimit
-from .interrupts import NEVER
+from .interrupts import NEVER, RunInterrupted
 from .pressure_update import update_pressure
 from .schedule import is_report_time
 
@@ -28,7 +28,7 @@ def run_pressure_only(setup, state, on_report, stops=NEVER):
     Incompressible: one solve at the initial saturation, one report. Time-dependent: the
     pressure diffuses by backward-Euler steps of ``numerics.pressure_interval`` (cut at the
     report times) from the initial pressure, reported at t = 0 and every report time.
-    stops: checked after every solve (a stop writes no record of its own here).
+    stops: checked after every solve (a stop carries the state and the report it reached).
     """
     if not setup.effects.time_dependent:
         update = _apply(state, update_pressure(setup, state, consistent=True))
@@ -45,7 +45,11 @@ def run_pressure_only(setup, state, on_report, stops=NEVER):
         state.pressure = update.result.pressure
         if is_report_time(state.time, every) or state.time >= end * (1 - 1e-12):
             _report(state, _pressure_report(update), on_report)
-        stops.check()
+        try:
+            stops.check()
+        except RunInterrupted as stop:
+            stop.state, stop.interval = state, _pressure_report(update)
+            raise
     return state
 
 

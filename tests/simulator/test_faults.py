@@ -212,6 +212,46 @@ def test_a_signal_stops_at_a_safe_point_with_one_line_and_restart_finishes(
     assert describe(output).status == "complete"
 
 
+class StopAfter:
+    """Stop requests that arrive at the n-th check (a signal at a known point)."""
+
+    def __init__(self, checks):
+        self.checks, self.signal_name = checks, None
+
+    def check(self):
+        self.checks -= 1
+        if self.checks <= 0:
+            from resim.simulator.interrupts import RunInterrupted
+            raise RunInterrupted("SIGTERM")
+
+
+@pytest.mark.parametrize("name, checks", [("quarter_five_spot", 40), ("well_test_drawdown", 30)])
+def test_a_stop_writes_the_state_reached_and_marks_the_file(tmp_path, monkeypatch, name, checks):
+    from contextlib import contextmanager
+
+    import resim.simulator.run as run_module
+
+    @contextmanager
+    def requests():
+        yield StopAfter(checks)
+
+    monkeypatch.setattr(run_module, "stop_requests", requests)
+    case = load_case(CASES / f"{name}.toml")
+    case.particles.spacing = 40.0 if name == "quarter_five_spot" else 200.0
+    path = tmp_path / "stopped.nc"
+    with pytest.raises(resim.RunInterrupted) as stopped:
+        resim.run(case, path)
+    stop = stopped.value
+    info = describe(path)
+    assert info.status.startswith("stopped by SIGTERM at t = ")
+    assert stop.records == info.n_records >= 1 and stop.time == pytest.approx(info.last_time)
+    # the state reached is one more record, off the report schedule
+    if name == "quarter_five_spot":
+        assert 0 < stop.pvi < 1 and abs(stop.pvi / 0.05 - round(stop.pvi / 0.05)) > 1e-6
+    else:
+        assert info.last_time % DAY != 0
+
+
 def test_kill_9_loses_nothing_written_and_the_restart_matches_the_continuous_run(tmp_path):
     path, output = long_scene(tmp_path), tmp_path / "killed.nc"
     process = subprocess.Popen([sys.executable, "-m", "resim.cli", "run", str(path), "-o",
