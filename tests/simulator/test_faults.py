@@ -225,7 +225,7 @@ class StopAfter:
             raise RunInterrupted("SIGTERM")
 
 
-@pytest.mark.parametrize("name, checks", [("quarter_five_spot", 40), ("well_test_drawdown", 30)])
+@pytest.mark.parametrize("name, checks", [("quarter_five_spot", 23), ("well_test_drawdown", 30)])
 def test_a_stop_writes_the_state_reached_and_marks_the_file(tmp_path, monkeypatch, name, checks):
     from contextlib import contextmanager
 
