@@ -9,6 +9,9 @@ SECONDS_PER_DAY = 86400.0
 PASCAL_PER_BAR = 1e5
 """[Pa/bar]"""
 
+STANDARD_ATMOSPHERE = 101325.0
+"""[Pa] the default lower BHP limit of a rate producer (as in Eclipse's WCONPROD)."""
+
 STANDARD_GRAVITY = 9.80665
 """[m/s^2]"""
 

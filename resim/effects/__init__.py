@@ -81,6 +81,9 @@ class ActiveEffects:
     def __init__(self, effects, mode="two-phase"):
         self.effects = list(effects)
         self.mode = mode
+        self.pressure_level = 0.0
+        """[Pa] added to the simulator's pressure where an effect needs the absolute one
+        (a closed reservoir is solved for its departure from its mean level)."""
 
     @property
     def names(self):
@@ -141,6 +144,8 @@ class ActiveEffects:
     def mobility_factor(self, pressure):
         """(N,) factor of the total mobility at pressure (N,) [Pa], or None (factor 1)."""
         factor = None
+        if self.pressure_level:
+            pressure = pressure + self.pressure_level
         for effect in self.effects:
             value = effect.mobility_factor(pressure)
             if value is not None:

@@ -7,6 +7,7 @@ update solves it by Newton (Jacobian-free, damped) or Picard, as the scene choos
 (:mod:`resim.pressure.nonlinear`), and the iteration counts go to the output.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,7 +34,12 @@ class PressureDependenceParameters:
         return self.permeability_coefficient - self.viscosity_coefficient
 
     def validate(self, where="pressure_dependence"):
-        """Raise ValueError when the mobility does not depend on pressure."""
+        """Raise ValueError when the mobility does not depend on pressure or p0 is not a
+        positive (absolute) pressure."""
+        if not (isinstance(self.reference_pressure, (int, float)) and
+                math.isfinite(self.reference_pressure) and self.reference_pressure > 0):
+            raise ValueError(f"{where}.reference_pressure: {self.reference_pressure!r} is not a "
+                             "positive absolute pressure (e.g. \"200 bar\")")
         if self.mobility_coefficient == 0.0:
             raise ValueError(f"{where}: permeability_coefficient - viscosity_coefficient is zero "
                              "(give permeability_coefficient (k = k0 exp(c_k (p - p0))) and/or "
@@ -45,7 +51,7 @@ class PressureDependence(Effect):
     """The pressure-dependence effect."""
 
     name = "pressure-dependence"
-    schema = (Parameter("reference_pressure", "pressure"),
+    schema = (Parameter("reference_pressure", "pressure", lower=0.0, lower_open=True),
               Parameter("permeability_coefficient", "inverse pressure", 0.0, lower=-1e-4,
                         upper=1e-4),
               Parameter("viscosity_coefficient", "inverse pressure", 0.0, lower=-1e-4,

@@ -47,10 +47,14 @@ def check_output_path(path, inputs=()):
 
     inputs: paths the run reads (scene, model, property files); the output may equal none.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"output: expected a file path (str or os.PathLike), got "
+                        f"{type(path).__name__} {path!r:.60}")
+    text = os.fspath(path)
+    if text == "" or text.endswith(os.sep) or (os.altsep and text.endswith(os.altsep)):
+        raise OutputError(f"output {text!r} names a directory; give a file name such as "
+                          f"{os.path.join(text, 'run.nc')!r}")
     path = Path(path)
-    if path.name == "" or str(path).endswith(os.sep):
-        raise OutputError(f"output {str(path)!r} names a directory; give a file name such as "
-                          f"{str(path.joinpath('run.nc'))!r}")
     if path.exists():
         mode = os.stat(path).st_mode
         if stat.S_ISDIR(mode):
@@ -65,10 +69,19 @@ def check_output_path(path, inputs=()):
         raise OutputError(f"output {path}: {parent} is not a directory")
     resolved = _resolved(path)
     for source in inputs:
-        if source is not None and _resolved(Path(source)) == resolved:
+        if source is not None and (_resolved(Path(source)) == resolved or
+                                   _same_file(path, source)):
             raise OutputError(f"output {path} is an input of this run ({source}); it is never "
                               "overwritten: choose another output path (e.g. -o outputs/"
                               f"{path.stem}.nc)")
+
+
+def _same_file(path, other):
+    """True if both exist and are one file (a hard link or another name of it)."""
+    try:
+        return os.path.samefile(path, other)
+    except OSError:
+        return False
 
 
 def _resolved(path):

@@ -30,9 +30,10 @@ metadata of the whole file, so a full disk is refused before anything is written
 
 Readers: HDF5 locks a file while it is open, so a reader that holds the file open (an open
 ``xarray`` dataset) makes an append wait; the writer retries with back-off, then buffers the
-records in memory and writes them at a later report once the file is free (at the run's end
-it waits :data:`READER_WAIT` s, then fails with a clear error: the records it holds are the
-ones after the last record in the file, and ``--restart`` recomputes them). To read a live
+records in memory and writes them at a later report once the file is free; at the run's end
+it waits :data:`READER_WAIT` s, then writes them without HDF5's lock (the reader keeps the
+view it opened and sees them when it reopens), so a reader never stops a run or loses a
+record. To read a live
 run, open, read and close (``with xr.open_dataset(...) as ds: ds.load()``) or use
 :func:`open_results`, which returns an in-memory copy and closes the file.
 
@@ -65,8 +66,9 @@ log = logging.getLogger("resim")
 
 RETRY_DELAYS = (0.05, 0.1, 0.2, 0.4, 0.8)
 """Back-off [s] of an append that finds the file held open by another process."""
-READER_WAIT = 60.0
-"""Longest wait [s] at the end of a run for a reader to release the file."""
+READER_WAIT = 10.0
+"""Wait [s] at the end of a run for a reader to release the file; after it the records are
+written without HDF5's lock (the reader keeps its own view and sees them when it reopens)."""
 STATUS_RUNNING = "running"
 STATUS_COMPLETE = "complete"
 
@@ -173,9 +175,10 @@ class TimeSeriesWriter:
                     return False
                 clock.sleep(delay)
 
-    def close(self, wait=READER_WAIT):
+    def close(self, wait=READER_WAIT, force=True):
         """Write what is pending, waiting up to ``wait`` [s] for a reader to release the
-        file; raises :class:`OutputError` if records could not be written."""
+        file, then (``force``) without HDF5's lock; raises :class:`OutputError` if records
+        could not be written."""
         if not self.pending:
             return
         deadline = clock.monotonic() + wait
@@ -187,6 +190,11 @@ class TimeSeriesWriter:
             clock.sleep(min(delay, max(deadline - clock.monotonic(), 0.0)))
             delay = min(2 * delay, 2.0)
             self.flush(delays=())
+        if self.pending and force:
+            log.warning("output %s is still open in another process: writing %d record(s) "
+                        "without HDF5's file lock (the reader sees them when it reopens the "
+                        "file)", self.path, len(self.pending))
+            self._write_pending(locking=False)
         if self.pending:
             first, last = self.pending[0][0], self.pending[-1][0]
             raise OutputError(f"output {self.path} stayed open in another process for {wait:.0f} "
@@ -194,10 +202,11 @@ class TimeSeriesWriter:
                               f"{last:.6g} s were not written ({self.written} records are in "
                               "the file); close the reader and continue with --restart")
 
-    def _write_pending(self):
+    def _write_pending(self, locking=True):
         self._identity.check(self.path, f"{self.written} records")
         check_room(self.path, self._record_bytes * len(self.pending))
-        with writing(self.path, f"record {self.written}"), _open(self.path, "a") as f:
+        with writing(self.path, f"record {self.written}"), \
+                _open(self.path, "a", locking) as f:
             index = complete_records(f)     # overwrites a record interrupted half-way
             while self.pending:
                 time_seconds, values = self.pending[0]
@@ -228,8 +237,9 @@ def set_attributes(path, delays=RETRY_DELAYS, **attrs):
             clock.sleep(delay)
 
 
-def _open(path, mode):
-    """An h5netcdf file, with the usual causes named when it cannot be opened."""
+def _open(path, mode, locking=True):
+    """An h5netcdf file, with the usual causes named when it cannot be opened (locking
+    False: without HDF5's file lock)."""
     if mode == "r" and not os.path.exists(path):
         raise FileNotFoundError(f"no output file at {path!s}")
     if mode != "r" and not os.path.exists(path):
@@ -238,7 +248,8 @@ def _open(path, mode):
         raise OutputError(f"output {path!s} is not writable (permissions); make it writable or "
                           "choose another output")
     try:
-        return h5netcdf.File(path, mode)
+        return h5netcdf.File(path, mode) if locking else \
+            h5netcdf.File(path, mode, locking=False)
     except OSError as error:
         if is_lock_error(error):
             if mode == "r":

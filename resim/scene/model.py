@@ -59,6 +59,13 @@ class Rock:
         return self.porosity * self.bulk_volumes(volumes)
 
 
+MAX_THICKNESS = 1e4
+"""Largest 2D model thickness [m] accepted (10 km; beyond it the value is a units mistake)."""
+
+MAX_PERMEABILITY = 1e-6
+"""Largest permeability [m^2] accepted (about 1e6 D; beyond it the value is a units mistake)."""
+
+
 @dataclass
 class Geometry:
     """The model box [lower, upper] (each (d,), m, d = 2 or 3) and the 2D thickness [m]."""
@@ -79,6 +86,19 @@ class Geometry:
     def contains(self, point):
         """True if the (d,) point lies in the closed box."""
         return bool(np.all(point >= self.lower) and np.all(point <= self.upper))
+
+    def validate(self, where="geometry"):
+        """Raise ValueError naming the key of a box that is not finite or not ordered, or a
+        thickness outside (0, MAX_THICKNESS]."""
+        lower, upper = np.asarray(self.lower, dtype=float), np.asarray(self.upper, dtype=float)
+        if lower.shape != upper.shape or lower.ndim != 1 or lower.size not in (2, 3):
+            raise ValueError(f"{where}: lower and upper must have 2 or 3 coordinates each; got "
+                             f"{lower.tolist()} and {upper.tolist()}")
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and
+                np.all(upper > lower)):
+            raise ValueError(f"{where}.upper: {upper.tolist()} must be finite and exceed lower "
+                             f"{lower.tolist()} on every axis")
+        check_range(self.thickness, f"{where}.thickness", 0.0, MAX_THICKNESS, lower_open=True)
 
 
 @dataclass
@@ -157,6 +177,7 @@ class ReservoirModel:
         if permeability.ndim == 1:
             permeability = isotropic_tensors(permeability, cloud.dimension)
         _check_positive_definite(permeability)
+        _check_permeability_size(permeability)
         thickness = self.geometry.thickness if self.dimension == 2 else 1.0
         return Rock(porosity, permeability, thickness)
 
@@ -194,8 +215,9 @@ def read_geometry(table, where="geometry"):
         raise ValueError(f"{where}.thickness: a 3D model has no thickness (its z extent is "
                          "upper[2] - lower[2]); remove the key")
     thickness = read_quantity(table, "thickness", "length", where, default=DEFAULT_THICKNESS)
-    check_range(thickness, f"{where}.thickness", 0.0, lower_open=True)
-    return Geometry(lower, upper, thickness)
+    geometry = Geometry(lower, upper, thickness)
+    geometry.validate(where)
+    return geometry
 
 
 def read_rock(table, geometry, base_dir, where="rock"):
@@ -297,7 +319,11 @@ def check_particles(model, particles, where="particles"):
 def _read_file_text(path):
     if not path.is_file():
         raise ValueError(f"{path}: file not found")
-    return path.read_text(encoding="utf-8")
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path}: not a text (TOML) model file: byte {error.start} is not "
+                         "UTF-8") from None
 
 
 def _check_constant_porosity(porosity, where):
@@ -323,6 +349,17 @@ def _check_porosity(porosity):
         index = int(np.flatnonzero(bad)[0])
         raise ValueError(f"rock.porosity: the field gives porosity {porosity[index]:g} at particle "
                          f"{index} ({int(bad.sum())} particle(s) in all); porosity must lie in (0, 1]")
+
+
+def _check_permeability_size(permeability):
+    largest = np.linalg.eigvalsh(permeability)[:, -1]
+    bad = ~(largest <= MAX_PERMEABILITY)
+    if bad.any():
+        index = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"rock.permeability: the field gives {largest[index]:.3g} m^2 "
+                         f"({largest[index] / 9.869233e-16:.3g} mD) at particle {index}; the "
+                         f"largest accepted is {MAX_PERMEABILITY:g} m^2 (about 1e6 D): check "
+                         "the field's units")
 
 
 def _check_positive_definite(permeability):

@@ -313,7 +313,13 @@ def _load_grid_values(path, key, dimension):
         raise ValueError(f"{key}: expected a .npy file, got {str(path)!r}")
     if not path.is_file():
         raise ValueError(f"{key}: file {str(path)!r} not found")
-    values = np.load(path, allow_pickle=False)
+    try:
+        values = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as error:
+        raise ValueError(f"{key}: {str(path)!r} is not a readable .npy array of numbers "
+                         f"({str(error).splitlines()[0][:120]})") from None
+    if np.iscomplexobj(values):
+        raise ValueError(f"{key}: the array in {str(path)!r} is complex; give real values")
     if values.ndim != dimension or not np.issubdtype(values.dtype, np.number):
         raise ValueError(f"{key}: expected a {dimension}-dimensional numeric array over the box, "
                          f"got shape {values.shape} of {values.dtype}")

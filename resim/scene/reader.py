@@ -36,10 +36,13 @@ WELL_KEYS = {"name", "position", "type", "rate", "bhp", "bhp_limit", "radius", "
 
 def load_case(path):
     """The validated :class:`~resim.scene.case.Case` of a scene TOML file."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"load_case: expected the path of a scene file (str or os.PathLike), "
+                        f"got {type(path).__name__} {path!r:.60}")
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{path}: scene file not found")
-    text = path.read_text(encoding="utf-8")
+    text = read_text_file(path, "scene")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
@@ -54,6 +57,18 @@ def load_case(path):
         return read_case(data, model, path, text)
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from None
+
+
+def read_text_file(path, what):
+    """The UTF-8 text of ``path``; ValueError naming it if it is not text (a binary or
+    NetCDF file given as a scene or model)."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path}: not a text (TOML) {what} file: byte {error.start} is not "
+                         "UTF-8") from None
+    except OSError as error:
+        raise ValueError(f"{path}: cannot read the {what} file ({error.strerror})") from None
 
 
 def read_case(data, model, path=None, text=""):

@@ -7,6 +7,9 @@ missing required keys; :func:`check_range` checks a converted value.
 """
 
 import difflib
+import math
+
+import numpy as np
 
 from ..effects.base import REQUIRED
 from .units import to_si, to_si_array
@@ -105,7 +108,12 @@ def read_tables(table, key, where):
 
 
 def check_range(value, key, lower=None, upper=None, *, lower_open=False, upper_open=False):
-    """Raise ValueError naming ``key`` unless lower <= value <= upper (open ends if asked)."""
+    """Raise ValueError naming ``key`` unless ``value`` is a finite real number with
+    lower <= value <= upper (open ends if asked); TypeError for what is not a number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{key}: expected a number, got {type(value).__name__} {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{key}: {value!r} is not a finite number")
     too_low = lower is not None and (value <= lower if lower_open else value < lower)
     too_high = upper is not None and (value >= upper if upper_open else value > upper)
     if too_low or too_high:

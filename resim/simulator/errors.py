@@ -7,3 +7,7 @@ class SimulationError(RuntimeError):
 
 class IllPosedError(SimulationError):
     """The run is not well posed at some time (e.g. nothing fixes the pressure level)."""
+
+
+class NonPhysicalError(SimulationError):
+    """The run reached a state that is not physical (e.g. a pressure below zero)."""

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import SECONDS_PER_DAY
-from .errors import IllPosedError
+from .errors import IllPosedError, NonPhysicalError
 from .pressure_equation import PressureTerms
 from .pressure_solve import solve_with_wells
 from .schedule import pressure_step_length
@@ -71,7 +71,27 @@ def update_pressure(setup, state, consistent=False):
 
     consistent: in phase form, iterate the upwind directions until the solution agrees
     with them (always at the first update); otherwise they are those of the last solution.
+    A pressure that is not positive somewhere stops the run (:class:`NonPhysicalError`).
     """
+    update = _update_pressure(setup, state, consistent)
+    _check_positive(setup, update.result.pressure, state.time)
+    return update
+
+
+def _check_positive(setup, pressure, time):
+    absolute = pressure + setup.pressure_level
+    particle = int(np.argmin(absolute))
+    if absolute[particle] > 0:
+        return
+    raise NonPhysicalError(
+        f"at t = {time / SECONDS_PER_DAY:.6g} day the pressure falls to "
+        f"{absolute[particle] / 1e5:.6g} bar at particle {particle} "
+        f"{np.round(setup.cloud.points[particle], 3).tolist()} m: a reservoir's pressure is "
+        "positive. A well draws it down below zero (give producers a higher 'bhp' or "
+        "'bhp_limit', injectors less rate) or the initial pressure is too low for the column")
+
+
+def _update_pressure(setup, state, consistent):
     effects = setup.effects
     lam_w, lam_o = setup.mobility.phases(state.saturation)
     length = pressure_step_length(setup, state.time) if effects.time_dependent else None

@@ -55,7 +55,7 @@ def record(setup, state, interval):
     field_oil = float(outflow @ (1.0 - fraction)) - getattr(interval, "oil_injection_rate", 0.0)
     balance = water_balance(setup, state)
     return {
-        "pressure": state.pressure,
+        "pressure": state.pressure + setup.pressure_level,
         "water_saturation": state.saturation,
         "well_water_rate": water_rate,
         "well_oil_rate": oil_rate,
@@ -114,7 +114,7 @@ def state_from_record(setup, time, values, count):
     state.water_produced += state.water_released
     if setup.effects.time_dependent or setup.effects.phase_form:
         # the old pressure of a time-dependent step; the upwind directions of the phase form
-        state.pressure = np.asarray(values["pressure"], dtype=float).copy()
+        state.pressure = np.asarray(values["pressure"], dtype=float) - setup.pressure_level
     state.reports = count
     state.controls = np.asarray(values["well_control"], dtype=np.int64).ravel().copy()
     return state

@@ -29,6 +29,7 @@ from ..io.guard import OutputError, OutputLock, check_output_path
 from ..io.netcdf import (STATUS_COMPLETE, TimeSeriesWriter, describe, open_results,
                          read_last_state, set_attributes)
 from ..pressure.threads import limited_blas
+from ..scene.case import Case
 from ..scene.reader import load_case
 from . import stepper
 from .fingerprint import differences, encode, run_fingerprint
@@ -60,7 +61,12 @@ def run(case_or_path, output=None, *, restart=False, overwrite=False, progress=F
     return_summary: return (Dataset, :class:`RunSummary`).
     """
     case = load_case(case_or_path) if isinstance(case_or_path, (str, os.PathLike)) else case_or_path
+    if not isinstance(case, Case):
+        raise TypeError(f"run: expected a resim.Case or a scene path, got "
+                        f"{type(case_or_path).__name__} {case_or_path!r:.60}")
     temporary = output is None
+    if not temporary:
+        check_output_path(output)
     if temporary:
         directory = tempfile.mkdtemp(prefix="resim-")
         output = os.path.join(directory, "run.nc")
@@ -217,9 +223,6 @@ def _restart(setup, path, fingerprint):
         raise RestartError(f"restart: {path} is a run of another case: it differs from this "
                            f"case in its {', '.join(fixed)}; restart only continues the same "
                            "case")
-    if info.status == STATUS_COMPLETE and "schedule" not in free:
-        state = state_from_record(setup, *_last_state(path))
-        return state, None
     if free:
         log.info("restart: %s changed since %s was written; continuing with the new values",
                  " and ".join(free), path)
@@ -229,8 +232,21 @@ def _restart(setup, path, fingerprint):
     else:
         state = state_from_record(setup, time, values, count)
         _check_record_state(setup, state, path, count)
+        if _at_end(setup, state):
+            # finished: complete, or killed between its last record and its status
+            if info.status != STATUS_COMPLETE:
+                set_attributes(path, run_status=STATUS_COMPLETE)
+            return state, None
     set_attributes(path, run_status="running", run_fingerprint=encode(fingerprint))
     return state, TimeSeriesWriter.reopen(path)
+
+
+def _at_end(setup, state):
+    """True if the state is at the end of the case's schedule."""
+    schedule, tolerance = setup.case.schedule, 1e-9
+    if schedule.end is not None:
+        return state.time >= schedule.end * (1 - tolerance)
+    return pvi(setup, state) >= schedule.end_pvi * (1 - tolerance)
 
 
 def _last_state(path):

@@ -55,6 +55,8 @@ class Setup:
     initial_pressure: np.ndarray | None = None   # [Pa] (time-dependent runs)
     pressure_solver: object = None
     recovery_solver: object = None
+    pressure_level: float = 0.0   # [Pa] a closed reservoir's mean level: the simulator's pressure
+                                  # is its departure from it; records add it back
 
     @property
     def total_pore_volume(self):
@@ -94,6 +96,10 @@ def build_setup(case):
     if effects.phase_form and case.mode != "pressure":
         pairs = pair_list(system, rock.permeability, thickness)
     _hydrostatic_faces(case.boundary, cloud, scheme, dirichlet, effects, initial)
+    level = 0.0
+    if not system.has_datum and not case.wells and not effects.time_dependent:
+        level = _closed_level(case, cloud, effects, initial, system.volumes)
+        effects.pressure_level = level
     initial_pressure = None
     if effects.time_dependent:
         initial_pressure = np.full(cloud.n_particles, float(case.initial.pressure))
@@ -107,7 +113,19 @@ def build_setup(case):
                  effects, pairs, initial_pressure,
                  ReusedPreconditioner(method, CONSERVATIVE_PRESSURE_TOLERANCE
                                       if system.conservative else PRESSURE_TOLERANCE),
-                 ReusedPreconditioner(method, RECOVERY_TOLERANCE))
+                 ReusedPreconditioner(method, RECOVERY_TOLERANCE), level)
+
+
+def _closed_level(case, cloud, effects, saturation, volumes):
+    """[Pa] the volume-weighted mean pressure of a closed incompressible reservoir (no wells,
+    no pressure face, moved by gravity or capillarity): its initial pressure with the
+    hydrostatic head of the initial fluids, kept for the run (the incompressible limit of a
+    closed reservoir, whose mean pressure changes only with a net inflow)."""
+    pressure = np.full(cloud.n_particles, float(case.initial.pressure))
+    head = effects.hydrostatic_head(np.ones(cloud.n_particles, bool), saturation)
+    if head is not None:
+        pressure += head
+    return float(volumes @ pressure / volumes.sum())
 
 
 def _hydrostatic_faces(faces, cloud, scheme, dirichlet, effects, saturation):

@@ -26,6 +26,7 @@ from enum import IntEnum
 import numpy as np
 import scipy.sparse as sp
 
+from ..constants import STANDARD_ATMOSPHERE
 from .well_index import well_connection
 
 log = logging.getLogger("resim")
@@ -82,12 +83,16 @@ class PlacedWell:
 
     @property
     def bhp_limit(self):
+        """[Pa] the case's limit; a rate producer without one stops at one atmosphere (it
+        cannot draw the reservoir below it: its pressure would go negative)."""
+        if self.spec.bhp_limit is None and self.spec.rate is not None and not self.is_injector:
+            return STANDARD_ATMOSPHERE
         return self.spec.bhp_limit
 
     @property
     def active_bhp(self):
         """The BHP [Pa] held under BHP control: the target, else the limit."""
-        return self.spec.active_bhp
+        return self.spec.bhp if self.spec.bhp is not None else self.bhp_limit
 
     @property
     def allow_crossflow(self):

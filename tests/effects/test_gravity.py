@@ -276,7 +276,8 @@ def test_gravity_with_pressure_dependence_scales_the_buoyancy_too():
     plain = overturn_with(["gravity"], "1000 mD")
     scaled = overturn_with(["gravity"], f"{1000 * np.e} mD")
     dependent = overturn_with(["gravity", "pressure-dependence"], "1000 mD", pressure_dependence={
-        "permeability_coefficient": "1e-7 1/Pa", "reference_pressure": "-1e7 Pa",
-        "method": "picard"})           # closed: the pressure has zero mean, so c (p - p0) ~ 1
+        "permeability_coefficient": "1e-7 1/Pa", "reference_pressure": "1 Pa",
+        "method": "picard"})           # closed: the mean pressure stays the initial 100 bar,
+                                       # so c (p - p0) ~ 1
     assert np.abs(dependent - scaled).max() < 0.005
     assert np.abs(dependent - plain).max() > 0.1

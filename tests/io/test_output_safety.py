@@ -178,16 +178,20 @@ def test_a_reader_holding_the_file_delays_records_and_never_kills_the_run(tmp_pa
     assert writer.pending == []
 
 
-def test_a_reader_that_never_lets_go_ends_in_a_clear_error_with_the_file_intact(tmp_path):
+def test_a_reader_that_never_lets_go_still_gets_every_record_written(tmp_path):
+    # at the end the records are written past HDF5's lock; the reader keeps its view
     path = tmp_path / "stuck.nc"
     writer = writer_at(path)
     writer.append(1.0, record(1))
     reader = hold(path, 6.0)
     writer.append(2.0, record(2))
     with pytest.raises(OutputError, match=r"1 record\(s\) from t = 2 s .* --restart"):
-        writer.close(wait=0.5)
+        writer.close(wait=0.5, force=False)
+    writer.close(wait=0.5)
+    assert writer.pending == []
+    assert reader.poll() is None                      # still holding it
+    assert records_in(path)[0].tolist() == [1.0, 2.0]
     reader.wait(timeout=30)
-    assert records_in(path)[0].tolist() == [1.0]
 
 
 # ---------------------------------------------------------------------------- damage

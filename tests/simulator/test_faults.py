@@ -159,6 +159,33 @@ def test_restart_refuses_missing_foreign_and_truncated_files(tmp_path, content, 
         resim.run(coarse(0.2), path, restart=True)
 
 
+def test_a_finished_run_whose_status_was_not_written_is_recognised_by_its_last_record(tmp_path):
+    # killed between the last record and the status: before, --restart said "report times
+    # must increase"
+    path = tmp_path / "run.nc"
+    resim.run(coarse(0.1), path)
+    with h5py.File(path, "a") as f:
+        f.attrs["run_status"] = "running"
+    dataset, summary = resim.run(coarse(0.1), path, restart=True, return_summary=True)
+    assert summary.finished_already and dataset.sizes["time"] == 3
+    assert describe(path).status == "complete"
+
+
+def test_a_complete_file_with_an_interrupted_last_record_is_continued(tmp_path):
+    # the last record's time NaN (an append cut short): before, --restart called the run
+    # finished and kept the NaN record
+    path = tmp_path / "run.nc"
+    reference = resim.run(coarse(0.1), tmp_path / "reference.nc")
+    resim.run(coarse(0.1), path)
+    with h5py.File(path, "a") as f:
+        f["time"][-1] = np.nan
+    assert describe(path).n_records == 2
+    dataset = resim.run(coarse(0.1), path, restart=True)
+    assert np.array_equal(dataset["time"].values, reference["time"].values)
+    assert np.abs(dataset["water_saturation"].values[-1] -
+                  reference["water_saturation"].values[-1]).max() <= 1e-12
+
+
 def test_a_restart_that_extends_the_schedule_continues(tmp_path):
     path = tmp_path / "run.nc"
     resim.run(coarse(0.1), path)
