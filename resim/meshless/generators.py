@@ -187,6 +187,17 @@ def inclusion_lattice(lower, upper, spacing, centre, radius, *, jitter=0.0, seed
                        lower=base.lower, upper=base.upper)
 
 
+def _as_array(values, name):
+    """A float array of ``values``; ValueError naming ``name`` for ragged or non-numeric
+    input."""
+    try:
+        return np.ascontiguousarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of numbers (N, d) [m]; got "
+                         f"{type(values).__name__} that numpy cannot read as one (ragged rows "
+                         "or non-numbers)") from None
+
+
 def cloud_from_points(points, boundary_mask=None, *, spacing=None, volumes=None,
                       boundary_normals=None, smoothing_ratio=DEFAULT_SMOOTHING_RATIO):
     """A cloud from any (N, d) array of points.
@@ -195,9 +206,12 @@ def cloud_from_points(points, boundary_mask=None, *, spacing=None, volumes=None,
     Shepard estimate; boundary particles (``boundary_mask``) carry area spacing**(d-1)
     and the given outward ``boundary_normals`` (k, d) if any.
     """
-    points = np.ascontiguousarray(points, dtype=float)
+    points = _as_array(points, "points")
     if points.ndim != 2:
         raise ValueError(f"points must have shape (N, d), got {points.shape}")
+    if not np.all(np.isfinite(points)):
+        raise ValueError("points must be finite; "
+                         f"{int((~np.isfinite(points)).any(axis=1).sum())} are not")
     n_particles, dimension = points.shape
     if volumes is not None:
         volumes = _checked_volumes(volumes, n_particles)
@@ -208,11 +222,16 @@ def cloud_from_points(points, boundary_mask=None, *, spacing=None, volumes=None,
         raise ValueError(f"boundary_mask must have shape ({n_particles},), got {mask.shape}")
     normals = np.zeros((n_particles, dimension))
     if boundary_normals is not None:
-        given = np.asarray(boundary_normals, dtype=float)
+        given = _as_array(boundary_normals, "boundary_normals")
         if given.shape != (int(mask.sum()), dimension):
             raise ValueError(f"boundary_normals must have shape ({int(mask.sum())}, {dimension}), "
                              f"one per boundary particle; got {given.shape}")
-        normals[mask] = given / np.linalg.norm(given, axis=1, keepdims=True)
+        length = np.linalg.norm(given, axis=1, keepdims=True)
+        if not np.all(np.isfinite(length) & (length > 0)):
+            bad = int(np.flatnonzero(~(np.isfinite(length[:, 0]) & (length[:, 0] > 0)))[0])
+            raise ValueError(f"boundary_normals[{bad}] = {given[bad].tolist()}: every boundary "
+                             "normal must be a finite, non-zero vector (outward)")
+        normals[mask] = given / length
     areas = np.where(mask, spacing ** (dimension - 1), 0.0)
     provisional = np.ones(n_particles) if volumes is None else volumes
     cloud = build_cloud(points, provisional, spacing, smoothing_ratio,
@@ -279,9 +298,22 @@ def sphere_points(centre, radius, spacing):
         [np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), np.cos(polar)])
 
 
+MAX_LATTICE_POINTS = 5e7
+"""Largest lattice a generator builds (its arrays alone take ~20 GB; a scene's memory limit,
+resim.scene.model.check_memory, is what a run goes by)."""
+
+
 def _box(lower, upper, spacing):
-    lower = np.atleast_1d(np.asarray(lower, dtype=float))
-    upper = np.atleast_1d(np.asarray(upper, dtype=float))
+    try:
+        lower = np.atleast_1d(np.asarray(lower, dtype=float))
+        upper = np.atleast_1d(np.asarray(upper, dtype=float))
+    except (TypeError, ValueError):
+        raise ValueError(f"box corners must be sequences of numbers [m]; got {lower!r} and "
+                         f"{upper!r}") from None
+    if isinstance(spacing, bool) or not isinstance(spacing, (int, float, np.integer,
+                                                              np.floating)):
+        raise TypeError(f"spacing must be a number [m]; got {type(spacing).__name__} "
+                        f"{spacing!r}")
     if lower.shape != upper.shape or lower.ndim != 1 or lower.size not in (1, 2, 3):
         raise ValueError(f"box corners must be two sequences of 1, 2 or 3 coordinates, got {lower} and {upper}")
     if not np.all(upper > lower):
@@ -293,6 +325,11 @@ def _box(lower, upper, spacing):
     if np.any(np.abs(ratio - counts) > 1e-6 * np.maximum(ratio, 1)) or np.any(counts < 2):
         raise ValueError(f"spacing {spacing} must divide the box lengths {upper - lower} "
                          "into at least 2 intervals")
+    points = float(np.prod(counts + 1.0))
+    if points > MAX_LATTICE_POINTS:
+        raise ValueError(f"spacing {spacing:g} m gives about {points:.3g} points "
+                         f"({' x '.join(str(c) for c in counts)} intervals), more than "
+                         f"{MAX_LATTICE_POINTS:.0e} a lattice is built with; use a larger spacing")
     return lower, upper, counts
 
 

@@ -57,8 +57,13 @@ def check_solver_name(method):
         raise ValueError(f"unknown linear solver {method!r}; valid solvers: {', '.join(SOLVERS)}")
 
 
-def check_rtol(rtol):
-    """Raise ValueError unless the relative tolerance is a finite number in (0, 1)."""
+SMALLEST_RTOL = 1e-15
+"""The smallest relative residual a float64 solve is asked for."""
+
+
+def check_rtol(rtol, smallest=0.0):
+    """Raise ValueError unless the relative tolerance is a finite number in (0, 1) (and at
+    least ``smallest``: :data:`SMALLEST_RTOL` for what a user asks)."""
     try:
         value = float(rtol)
     except (TypeError, ValueError):
@@ -68,6 +73,10 @@ def check_rtol(rtol):
         raise ValueError(f"rtol must lie in (0, 1), the relative residual the solve stops at "
                          f"(e.g. 1e-10); got {rtol!r}: a tolerance <= 0 can never be reached, "
                          "one >= 1 accepts any iterate")
+    if value < smallest:
+        raise ValueError(f"rtol {rtol!r} is below {SMALLEST_RTOL:g}, which float64 residuals "
+                         "cannot reach (the round-off of a residual is ~1e-16 of its terms); "
+                         f"use rtol >= {SMALLEST_RTOL:g}")
 
 
 def choose_solver(method, nnz):

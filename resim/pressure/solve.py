@@ -9,7 +9,7 @@ from ..meshless.cloud import Cloud
 from ..meshless.generators import DEFAULT_SMOOTHING_RATIO, cloud_from_points
 from .boundary import parse_dirichlet, parse_flux_boundary
 from .limited import solve_limited
-from .linear_solvers import check_rtol, check_solver_name, solve_linear
+from .linear_solvers import SMALLEST_RTOL, check_rtol, check_solver_name, solve_linear
 from .nonlinear import check_method, newton, picard
 from .system import PressureSystem
 from .tensor_field import is_pressure_dependent, real_array, tensor_field
@@ -75,7 +75,7 @@ def solve_pressure(points, mobility, *, dirichlet=None, neumann=None, source=Non
     """
     check_solver_name(solver)
     check_method(nonlinear)
-    check_rtol(rtol)
+    check_rtol(rtol, SMALLEST_RTOL)
     with limited_blas():
         pressure, info = _solve(points, mobility, dirichlet, neumann, source, scheme, smoothing,
                                 volumes, solver, nonlinear, rtol, initial)

@@ -171,3 +171,33 @@ def test_values_that_are_not_real_finite_numbers_are_named(square, argument, mat
         args["points"] = points
     with pytest.raises(ValueError, match=match):
         solve_pressure(**args)
+
+
+# ---------------------------------------------------------------------------- campaign finds
+
+def test_a_lattice_too_large_to_build_is_refused_at_once():
+    # before: MemoryError after a 6.7 GiB allocation
+    with pytest.raises(ValueError, match=r"spacing 0.02 m gives about 9e\+08 points"):
+        lattice([0, 0], [600, 600], 0.02)
+    with pytest.raises(TypeError, match="spacing must be a number"):
+        lattice([0, 0], [1, 1], "0.1")
+
+
+@pytest.mark.parametrize("points", [[[0.0, 0.0], [1.0]], [["a", "b"], ["c", "d"]]])
+def test_ragged_or_non_numeric_points_are_named(points):
+    with pytest.raises(ValueError, match="points must be an array of numbers"):
+        cloud_from_points(points)
+
+
+def test_a_zero_boundary_normal_is_refused():
+    # before: NaN normals
+    points = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [0.5, 0.5]])
+    mask = np.array([True, True, False, False, False])
+    with pytest.raises(ValueError, match=r"boundary_normals\[1\] = \[0.0, 0.0\]"):
+        cloud_from_points(points, mask, boundary_normals=[[0.0, -1.0], [0.0, 0.0]])
+
+
+def test_a_tolerance_float64_cannot_reach_is_refused():
+    cloud = lattice([0, 0], [1, 1], 0.25)
+    with pytest.raises(ValueError, match=r"rtol 1e-300 is below 1e-15"):
+        solve_pressure(cloud, np.eye(2), rtol=1e-300)
