@@ -23,6 +23,8 @@ SMOKE = {
     "nonlinear_methods.py": (["--spacing", "60", "--end-pvi", "0.05"], "Newton / Picard"),
     "heterogeneous_peer.py": (["--smoke"], "## Producers (one row per resolution, producer and "
                                            "simulator)"),
+    "fault_campaign.py": (["--quick", "--workdir", "{tmp}/work", "--output", "{tmp}/trials.csv"],
+                          "0 neither fine nor a clear error"),
 }
 
 
@@ -31,8 +33,9 @@ def test_every_benchmark_has_a_smoke_run():
 
 
 @pytest.mark.parametrize("script", sorted(SMOKE))
-def test_the_benchmark_runs_on_a_tiny_size(script):
+def test_the_benchmark_runs_on_a_tiny_size(script, tmp_path):
     arguments, expected = SMOKE[script]
+    arguments = [argument.replace("{tmp}", str(tmp_path)) for argument in arguments]
     environment = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
     result = subprocess.run([sys.executable, str(BENCHMARKS / script), *arguments], cwd=ROOT,
                             capture_output=True, text=True, timeout=300, env=environment)
