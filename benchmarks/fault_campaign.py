@@ -19,7 +19,8 @@ outcome             meaning
                     RestartError, SimulationError (IllPosedError) or RunInterrupted with a
                     message that is not a bare numpy/h5py/Python text
 ``raw traceback``   a Traceback on the CLI's stderr; an API exception of another type
-                    (TypeError, KeyError, IndexError, AttributeError, ZeroDivisionError,
+                    (KeyError, IndexError, AttributeError, ZeroDivisionError, a TypeError
+                    not raised by resim itself,
                     LinAlgError, MemoryError, library OSError, ...); or a refusal whose
                     message is library text, points into internals, is empty or not one line
 ``silently wrong``  success (exit 0 / no exception) where a check fails, or where a refusal
@@ -462,6 +463,7 @@ BARE_TEXTS = [
     r"unhashable type", r"'NoneType'", r"has no attribute", r"must be real number",
     r"expected str, bytes", r"Cannot cast", r"ufunc", r"^\s*$", r"Expected a (value|key)",
     r"Invalid (value|statement)", r"out of range float", r"float division",
+    r"not supported between",
 ]
 ARGUMENTS = (r"^(points|mobility|dirichlet|neumann|source|rtol|spacing|volumes|scheme|smoothing|"
              r"solver|nonlinear|initial|jitter|amplitude|radius|centre|lower|upper|layout|"
@@ -752,8 +754,15 @@ def worker_main():
         except BaseException as error:        # noqa: B902 - classifying is the point
             frames = traceback.extract_tb(error.__traceback__)
             where = f"{Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else ""
+            # a TypeError resim raises itself about an argument's type is the Python
+            # convention, not a leak: clear if raised in resim's own code (its message is
+            # still judged by unclear())
+            own_type_error = isinstance(error, TypeError) and bool(frames) and \
+                f"{os.sep}resim{os.sep}" in frames[-1].filename and \
+                "site-packages" not in frames[-1].filename
             result = {"ok": False, "exc_type": f"{type(error).__module__}.{type(error).__qualname__}",
-                      "clear_type": isinstance(error, clear) and not isinstance(error, library),
+                      "clear_type": (isinstance(error, clear) or own_type_error)
+                      and not isinstance(error, library),
                       "message": str(error)[:2000], "where": f"raised at {where}"}
         result["seconds"] = time.perf_counter() - start
         results.write(RESULT_PREFIX + json.dumps(result) + "\n")

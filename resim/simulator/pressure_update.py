@@ -137,12 +137,17 @@ def check_pressure_datum(setup, controls, time):
         return
     wells = ", ".join(f"{w.name}: {CONTROL_NAMES[WellControl(int(c))]}"
                       for w, c in zip(setup.wells, controls))
+    scheme = setup.system.scheme.name
+    hint = "" if setup.system.conservative else (
+        f" (the scheme {scheme!r} is not a flux form: a BHP well's computed rate can take the "
+        "wrong sign and shut it; the default scheme 'conservative' has the operator's own "
+        "rates)")
     raise IllPosedError(
         f"at t = {time / SECONDS_PER_DAY:.6g} day no open well holds a bottom-hole pressure "
         f"({wells}) and no boundary face fixes a pressure: the pressure of an incompressible "
         "reservoir then has no level, and a net rate has nowhere to go. Give a well a 'bhp', "
         "let a shut producer cross-flow (allow_crossflow = true), add a [[boundary]] of type "
-        "'pressure', or make the reservoir compressible (effects)")
+        f"'pressure', or make the reservoir compressible (effects){hint}")
 
 
 def _conservative_update(setup, terms, result, old_pressure, length, solves, nonlinear):
