@@ -320,9 +320,10 @@ def _load_grid_values(path, key, dimension):
                          f"({str(error).splitlines()[0][:120]})") from None
     if np.iscomplexobj(values):
         raise ValueError(f"{key}: the array in {str(path)!r} is complex; give real values")
-    if values.ndim != dimension or not np.issubdtype(values.dtype, np.number):
-        raise ValueError(f"{key}: expected a {dimension}-dimensional numeric array over the box, "
-                         f"got shape {values.shape} of {values.dtype}")
+    if values.ndim != dimension or not np.issubdtype(values.dtype, np.number) or \
+            values.size == 0:
+        raise ValueError(f"{key}: expected a non-empty {dimension}-dimensional numeric array "
+                         f"over the box, got shape {values.shape} of {values.dtype}")
     if not np.all(np.isfinite(values)):
         raise ValueError(f"{key}: the array in {str(path)!r} has non-finite values")
     return np.asarray(values, dtype=float)

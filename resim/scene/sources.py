@@ -28,6 +28,10 @@ class FaceType(StrEnum):
 
 FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 
+MAX_WELL_RADIUS = 1.0
+"""Largest wellbore radius [m] accepted (typical 0.05-0.15 m; a larger value is a units
+mistake, and a stimulated well's larger effective radius is a negative skin)."""
+
 MAX_SKIN = 1e3
 """Largest skin accepted: beyond it the well hardly flows (shut it instead)."""
 
@@ -92,7 +96,7 @@ class Well:
                                  "limit; this well is controlled by 'bhp'")
         if self.bhp_limit is not None:
             check_range(self.bhp_limit, f"{where}.bhp_limit", 0.0, lower_open=True)
-        check_range(self.radius, f"{where}.radius", 0.0, lower_open=True)
+        check_range(self.radius, f"{where}.radius", 0.0, MAX_WELL_RADIUS, lower_open=True)
         check_range(self.skin, f"{where}.skin", None, MAX_SKIN)
         position = np.asarray(self.position, dtype=float)
         if position.shape != (model.dimension,):

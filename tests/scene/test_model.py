@@ -270,7 +270,7 @@ def test_file_permeability_with_a_unit_and_bad_files(tmp_path):
     data = model_data(spec)
     model = read_model(data, path=tmp_path / "model.toml")
     np.testing.assert_allclose(model.permeability.values, 2 * 1000 * MILLIDARCY, rtol=1e-6)
-    with pytest.raises(ValueError, match=r"^rock\.permeability\.path: expected a 2-dimensional numeric array"):
+    with pytest.raises(ValueError, match=r"^rock\.permeability\.path: expected a non-empty 2-dimensional numeric array"):
         read_model(model_data({"type": "file", "path": "flat.npy"}), path=tmp_path / "model.toml")
     with pytest.raises(ValueError, match=r"^rock\.permeability\.path: file .* not found"):
         read_model(model_data({"type": "file", "path": "none.npy"}), path=tmp_path / "model.toml")

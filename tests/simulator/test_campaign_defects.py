@@ -129,3 +129,15 @@ def test_a_negative_reference_pressure_is_refused():
 
     with pytest.raises(ValueError, match="reference_pressure: -10000000.0 is not a positive"):
         PressureDependenceParameters(-1e7, 1e-8).validate()
+
+
+def test_an_empty_npy_field_and_an_absurd_wellbore_are_refused(tmp_path):
+    from resim.scene.property_fields import _load_grid_values
+
+    np.save(tmp_path / "empty.npy", np.zeros((0, 0)))
+    with pytest.raises(ValueError, match=r"expected a non-empty 2-dimensional numeric array"):
+        _load_grid_values(tmp_path / "empty.npy", "rock.permeability.path", 2)
+    case = quarter()
+    case.wells[0].radius = 50.0                        # a units mistake (50 mm?)
+    with pytest.raises(ValueError, match=r"wells\[0\].radius: 50 is out of range"):
+        resim.run(case)
