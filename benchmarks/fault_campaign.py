@@ -1370,7 +1370,7 @@ def run_restart_refusal(trial, ctx):
     before = sha256(output) if output.exists() else None
     obs = resim_run(directory, "scene.toml", "out.nc", "--restart", timeout=ctx.cli_timeout)
     after = sha256(output) if output.exists() else None
-    if before != after:
+    if before != after and (obs.refused or trial.expect == "refuse"):
         obs.problems.append("the output file changed" + (" by a refused restart" if obs.refused
                                                          else ""))
     if obs.returncode == 0 and not obs.timed_out:

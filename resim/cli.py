@@ -99,14 +99,19 @@ def run(args):
     except (ValueError, FileNotFoundError) as error:
         return _fail(error)
     output = Path(args.output) if args.output else Path(DEFAULT_OUTPUT_DIR) / f"{case.name}.nc"
+    if args.output and args.output.endswith(("/", os.sep)):
+        return _fail(OutputError(f"output {args.output!r} names a directory; give a file name "
+                                 f"such as {os.path.join(args.output, case.name + '.nc')!r}"))
     try:
         output.parent.mkdir(parents=True, exist_ok=True)
         _, summary = run_case(case, output, restart=args.restart, overwrite=args.overwrite,
                               progress=not args.quiet, return_summary=True)
     except RunInterrupted as stop:
+        last = "" if stop.last_record_time is None else \
+            f" to t = {stop.last_record_time / 86400.0:.6g} day"
         print(f"resim run: {case.name}: stopped by {stop.signal_name} at t = "
-              f"{stop.time / 86400.0:.6g} day (PVI {stop.pvi:.4g}); {stop.records} records in "
-              f"{output}; continue with: resim run {args.case} -o {output} --restart",
+              f"{stop.time / 86400.0:.6g} day (PVI {stop.pvi:.4g}); {stop.records} records"
+              f"{last} in {output}; continue with: resim run {args.case} -o {output} --restart",
               file=sys.stderr)
         return stop.exit_code
     except KeyboardInterrupt:

@@ -224,16 +224,15 @@ class TimeSeriesWriter:
 
 
 def set_attributes(path, delays=RETRY_DELAYS, **attrs):
-    """Set global attributes (strings) of a run file, retrying while a reader holds it;
-    returns False if it stayed busy."""
+    """Set global attributes (strings) of a run file, retrying while a reader holds it, then
+    without HDF5's lock (the reader keeps its view)."""
     for delay in (*delays, None):
         try:
-            with writing(path, "its attributes"), _open(path, "a") as f:
+            with writing(path, "its attributes"), _open(path, "a", locking=delay is not None) \
+                    as f:
                 f.attrs.update({key: str(value) for key, value in attrs.items()})
             return True
         except FileBusy:
-            if delay is None:
-                return False
             clock.sleep(delay)
 
 

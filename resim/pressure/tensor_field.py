@@ -37,14 +37,18 @@ def tensor_field(mobility, points, pressure=None):
 
 def real_array(values, name):
     """``values`` as a float array; ValueError naming ``name`` unless they are real numbers."""
-    if np.iscomplexobj(values):
-        raise ValueError(f"{name} must be real numbers; got a complex array (dtype "
-                         f"{np.asarray(values).dtype})")
     try:
-        return np.asarray(values, dtype=float)
+        array = np.asarray(values)
+        if np.iscomplexobj(array):
+            raise ValueError(f"{name} must be real numbers; got a complex array (dtype "
+                             f"{array.dtype})")
+        return np.asarray(array, dtype=float)
     except (TypeError, ValueError) as error:
-        raise ValueError(f"{name} must be an array of real numbers; got {type(values).__name__} "
-                         f"{str(values)[:60]!r} ({error})") from None
+        if str(error).startswith(name):
+            raise
+        raise ValueError(f"{name} must be an array of real numbers; got "
+                         f"{type(values).__name__} {str(values)[:60]!r} (not of one shape, "
+                         "or not numbers)") from None
 
 
 def check_spd(tensor, where="mobility"):

@@ -26,6 +26,7 @@ class RunInterrupted(Exception):
         self.signal_name = signal_name
         self.exit_code = EXIT_CODES[signal_name]
         self.time = None
+        self.last_record_time = None
         self.pvi = None
         self.records = None
         self.path = None

@@ -28,7 +28,7 @@ def run_pressure_only(setup, state, on_report, stops=NEVER):
     Incompressible: one solve at the initial saturation, one report. Time-dependent: the
     pressure diffuses by backward-Euler steps of ``numerics.pressure_interval`` (cut at the
     report times) from the initial pressure, reported at t = 0 and every report time.
-    stops: checked after every solve (a stop carries the state and the report it reached).
+    stops: checked after every solve (a stop carries the state it reached).
     """
     if not setup.effects.time_dependent:
         update = _apply(state, update_pressure(setup, state, consistent=True))
@@ -48,7 +48,7 @@ def run_pressure_only(setup, state, on_report, stops=NEVER):
         try:
             stops.check()
         except RunInterrupted as stop:
-            stop.state, stop.interval = state, _pressure_report(update)
+            stop.state, stop.interval = state, None
             raise
     return state
 

@@ -12,8 +12,10 @@ device; an existing file only if it is a finished run of the same case, or with
 ``overwrite=True``; one run per output at a time (a lock held for the run's life). The file
 carries the run's fingerprint (:mod:`resim.simulator.fingerprint`) and its status
 (``running`` until it ends ``complete``, ``stopped`` by a signal or ``failed``), which
-``restart`` checks. SIGINT and SIGTERM stop the run at the next safe point: the state
-reached is written as one more record, and :class:`RunInterrupted` says where it stopped.
+``restart`` checks. SIGINT and SIGTERM stop the run at the next safe point with every record
+computed so far written (the work since the last report is not: a restart from the last
+record then reproduces the continuous run exactly), and :class:`RunInterrupted` says where it
+stopped.
 """
 
 import logging
@@ -139,9 +141,9 @@ def _advance(setup, state, recorder, timers, progress, path):
                 if bar is not None:
                     bar.close()
     except RunInterrupted as stop:
-        _stop_record(recorder, stop)
         writer.close()
         stop.time, stop.records, stop.path = stop.state.time, writer.written, path
+        stop.last_record_time = writer.last_time
         stop.pvi = pvi(setup, stop.state)
         set_attributes(path, run_status=f"stopped by {stop.signal_name} at t = "
                                         f"{stop.state.time:.9g} s")
@@ -157,18 +159,6 @@ def _advance(setup, state, recorder, timers, progress, path):
         except (OutputError, OSError, ValueError):
             pass            # the file is gone or cannot take it: the error says why
         raise
-
-
-def _stop_record(recorder, stop):
-    """The state a stopped run reached, as one more record (if it moved since the last)."""
-    state, interval = getattr(stop, "state", None), getattr(stop, "interval", None)
-    if state is None or interval is None:
-        return
-    last = recorder.writer.last_time
-    if last is not None and not state.time > last:
-        return
-    state.reports += 1
-    recorder(state, interval)
 
 
 def _check_replace(path, fingerprint, overwrite):

@@ -227,7 +227,7 @@ def test_a_signal_stops_at_a_safe_point_with_one_line_and_restart_finishes(
     assert "Traceback" not in err and err.count("\n") == 1, err
     assert f"stopped by {name} at t = " in err and "--restart" in err
     info = describe(output)
-    assert info.status.startswith(f"stopped by {name}") and info.n_records >= 4
+    assert info.status.startswith(f"stopped by {name}") and info.n_records >= 3
     assert not Path(str(output) + ".lock").exists()
     done = cli(path, "-o", output, "--restart", "--quiet")
     assert done.returncode == 0, done.stderr
@@ -253,30 +253,40 @@ class StopAfter:
 
 
 @pytest.mark.parametrize("name, checks", [("quarter_five_spot", 23), ("well_test_drawdown", 30)])
-def test_a_stop_writes_the_state_reached_and_marks_the_file(tmp_path, monkeypatch, name, checks):
+def test_a_stop_keeps_the_records_marks_the_file_and_the_restart_is_exact(
+        tmp_path, monkeypatch, name, checks):
     from contextlib import contextmanager
 
     import resim.simulator.run as run_module
+
+    def shipped():
+        case = load_case(CASES / f"{name}.toml")
+        case.particles.spacing = 40.0 if name == "quarter_five_spot" else 200.0
+        return case
+
+    continuous = resim.run(shipped(), tmp_path / "continuous.nc")
 
     @contextmanager
     def requests():
         yield StopAfter(checks)
 
-    monkeypatch.setattr(run_module, "stop_requests", requests)
-    case = load_case(CASES / f"{name}.toml")
-    case.particles.spacing = 40.0 if name == "quarter_five_spot" else 200.0
     path = tmp_path / "stopped.nc"
-    with pytest.raises(resim.RunInterrupted) as stopped:
-        resim.run(case, path)
-    stop = stopped.value
-    info = describe(path)
+    with monkeypatch.context() as patch:
+        patch.setattr(run_module, "stop_requests", requests)
+        with pytest.raises(resim.RunInterrupted) as stopped:
+            resim.run(shipped(), path)
+    stop, info = stopped.value, describe(path)
     assert info.status.startswith("stopped by SIGTERM at t = ")
-    assert stop.records == info.n_records >= 1 and stop.time == pytest.approx(info.last_time)
-    # the state reached is one more record, off the report schedule
+    assert stop.records == info.n_records >= 1
+    assert stop.last_record_time == info.last_time < stop.time     # stopped between reports
+    with xr.open_dataset(path, engine="h5netcdf") as kept:        # the reports, no more
+        assert np.array_equal(kept["time"].values, continuous["time"].values[:info.n_records])
     if name == "quarter_five_spot":
-        assert 0 < stop.pvi < 1 and abs(stop.pvi / 0.05 - round(stop.pvi / 0.05)) > 1e-6
-    else:
-        assert info.last_time % DAY != 0
+        assert 0 < stop.pvi < 1
+        restarted = resim.run(shipped(), path, restart=True)
+        for variable in ("water_saturation", "pressure", "cumulative_oil", "well_bhp"):
+            a, b = restarted[variable].values, continuous[variable].values
+            assert a.shape == b.shape and np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
 
 
 def test_kill_9_loses_nothing_written_and_the_restart_matches_the_continuous_run(tmp_path):
