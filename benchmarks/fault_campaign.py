@@ -61,7 +61,6 @@ read-only directory is writable, and they are classified as they come out.
 """
 
 import argparse
-import copy
 import csv
 import fnmatch
 import hashlib
@@ -79,7 +78,7 @@ import time
 import tomllib
 import traceback
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np

@@ -6,7 +6,6 @@ finished run or loaded a zero-filled one, and a run with nothing fixing its pres
 recorded 0 Pa."""
 
 import hashlib
-import os
 import signal
 import subprocess
 import sys
