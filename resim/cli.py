@@ -107,6 +107,7 @@ def run(args):
         _, summary = run_case(case, output, restart=args.restart, overwrite=args.overwrite,
                               progress=not args.quiet, return_summary=True)
     except RunInterrupted as stop:
+        _ignore_signals()       # stopping: a second Ctrl-C must not kill the exit half way
         last = "" if stop.last_record_time is None else \
             f" to t = {stop.last_record_time / 86400.0:.6g} day"
         print(f"resim run: {case.name}: stopped by {stop.signal_name} at t = "
@@ -115,6 +116,7 @@ def run(args):
               file=sys.stderr)
         return stop.exit_code
     except KeyboardInterrupt:
+        _ignore_signals()
         print(f"resim run: {case.name}: interrupted (a second SIGINT); the records written so "
               f"far are in {output}; continue with: resim run {args.case} -o {output} --restart",
               file=sys.stderr)
@@ -136,6 +138,19 @@ def run(args):
     else:
         print(f"resim run: {case.name}: results in {output}")
     return 0
+
+
+def _ignore_signals():
+    """SIGINT and SIGTERM ignored from here to the exit (the run has stopped; its exit code
+    is the signal's, 130 or 143, whatever else arrives while the process ends)."""
+    global _stopping
+    _stopping = True
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, signal.SIG_IGN)
+
+
+_stopping = False
+"""True once a run has stopped on a signal: the handlers stay ignored until the exit."""
 
 
 def _fail(error, where=None):
@@ -212,7 +227,8 @@ def main(argv=None):
         print(f"resim {args.command}: terminated by SIGTERM", file=sys.stderr)
         return 143
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if not _stopping:
+            signal.signal(signal.SIGTERM, previous)
 
 
 class _Terminated(Exception):
