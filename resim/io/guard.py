@@ -67,6 +67,9 @@ def check_output_path(path, inputs=()):
     parent = path.parent if str(path.parent) else Path(".")
     if parent.exists() and not parent.is_dir():
         raise OutputError(f"output {path}: {parent} is not a directory")
+    if not parent.exists():
+        raise OutputError(f"output {path}: its directory {parent} does not exist; create it "
+                          "first (resim run creates it for -o)")
     resolved = _resolved(path)
     for source in inputs:
         if source is not None and (_resolved(Path(source)) == resolved or

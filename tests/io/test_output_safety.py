@@ -274,6 +274,11 @@ def test_devices_and_directories_are_not_outputs(tmp_path, target, message):
         check_output_path(path)
 
 
+def test_an_output_in_a_missing_directory_names_the_directory(tmp_path):
+    with pytest.raises(OutputError, match=r"its directory .*missing does not exist"):
+        check_output_path(tmp_path / "missing" / "run.nc")
+
+
 def test_an_input_file_is_never_an_output(tmp_path):
     scene = tmp_path / "case.toml"
     scene.write_text("x = 1")
