@@ -351,20 +351,11 @@ def _grid(lower, spacing, counts, layout):
 def _lattice_measures(index, counts, spacing, layout):
     """Volumes (N,), outward normals (N, d) and boundary areas (N,) of lattice points."""
     last = counts if layout == "vertex" else counts - 1
-    at_low, at_high = index == 0, index == last
     if layout == "vertex":
-        widths = np.where(at_low | at_high, 0.5 * spacing, spacing)
+        widths = np.where((index == 0) | (index == last), 0.5 * spacing, spacing)
     else:
         widths = np.full(index.shape, float(spacing))
-    volumes = np.prod(widths, axis=1)
-    area_vector = np.zeros(index.shape)
-    for axis in range(index.shape[1]):
-        face = np.prod(np.delete(widths, axis, axis=1), axis=1) if index.shape[1] > 1 else 1.0
-        area_vector[:, axis] = face * (at_high[:, axis].astype(float) - at_low[:, axis])
-    areas = np.linalg.norm(area_vector, axis=1)
-    normals = np.divide(area_vector, areas[:, None], out=np.zeros_like(area_vector),
-                        where=areas[:, None] > 0)
-    return volumes, normals, areas
+    return _measures(index, last, widths)
 
 
 def _rebuilt(base, points, smoothing_ratio):

@@ -130,9 +130,8 @@ def test_a_replaced_output_is_not_written_into(tmp_path):
     assert path.read_text() == "someone else's file"
 
 
+@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores file permissions")
 def test_a_read_only_output_gives_the_cause(tmp_path):
-    if os.geteuid() == 0:
-        pytest.skip("root ignores file permissions")
     path = tmp_path / "ro.nc"
     writer = writer_at(path)
     writer.append(1.0, record(1))
