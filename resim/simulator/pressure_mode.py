@@ -20,6 +20,7 @@ class PressureReport:
     balance_correction: float
     transport: object = None
     limiting_effect: str = StepLimit.REPORT
+    oil_injection_rate: float = 0.0           # no transport: nothing enters the field's oil
 
 
 def run_pressure_only(setup, state, on_report, stops=NEVER):

@@ -52,7 +52,7 @@ def record(setup, state, interval):
     outflow = interval.transport.external_outflow if interval.transport is not None else \
         external_terms(setup.wells, interval.well_rates, fraction, setup.cloud.n_particles)[2]
     field_water = float(outflow @ fraction)
-    field_oil = float(outflow @ (1.0 - fraction)) - getattr(interval, "oil_injection_rate", 0.0)
+    field_oil = float(outflow @ (1.0 - fraction)) - interval.oil_injection_rate
     balance = water_balance(setup, state)
     return {
         "pressure": state.pressure + setup.pressure_level,

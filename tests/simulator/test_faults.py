@@ -51,6 +51,13 @@ def digest(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def start_run(scene_path, output):
+    """``resim run SCENE -o OUTPUT --quiet`` started in a subprocess (pipes for its output)."""
+    return subprocess.Popen([sys.executable, "-m", "resim.cli", "run", str(scene_path), "-o",
+                             str(output), "--quiet"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
 def cli(*args, **kwargs):
     return subprocess.run([sys.executable, "-m", "resim.cli", "run", *map(str, args)],
                           capture_output=True, text=True, timeout=300, **kwargs)
@@ -215,9 +222,7 @@ def long_scene(tmp_path):
 def test_a_signal_stops_at_a_safe_point_with_one_line_and_restart_finishes(
         tmp_path, signal_number, code):
     path, output = long_scene(tmp_path), tmp_path / "run.nc"
-    process = subprocess.Popen([sys.executable, "-m", "resim.cli", "run", str(path), "-o",
-                                str(output), "--quiet"], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+    process = start_run(path, output)
     wait_for_records(output, 3, process)
     process.send_signal(signal_number)
     out, err = process.communicate(timeout=120)
@@ -290,9 +295,7 @@ def test_a_stop_keeps_the_records_marks_the_file_and_the_restart_is_exact(
 
 def test_kill_9_loses_nothing_written_and_the_restart_matches_the_continuous_run(tmp_path):
     path, output = long_scene(tmp_path), tmp_path / "killed.nc"
-    process = subprocess.Popen([sys.executable, "-m", "resim.cli", "run", str(path), "-o",
-                                str(output), "--quiet"], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+    process = start_run(path, output)
     wait_for_records(output, 4, process)
     process.send_signal(signal.SIGKILL)
     process.communicate(timeout=60)
@@ -314,9 +317,7 @@ def test_kill_9_loses_nothing_written_and_the_restart_matches_the_continuous_run
 def test_a_second_writer_is_refused_and_the_first_run_is_intact(tmp_path):
     # before: run A exited 0 with B's metadata and lost its records 0-900 days
     path, output = long_scene(tmp_path), tmp_path / "shared.nc"
-    first = subprocess.Popen([sys.executable, "-m", "resim.cli", "run", str(path), "-o",
-                              str(output), "--quiet"], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
+    first = start_run(path, output)
     wait_for_records(output, 2, first)
     second = cli(path, "-o", output, "--overwrite", "--quiet")
     assert second.returncode == 1
@@ -330,9 +331,7 @@ def test_a_second_writer_is_refused_and_the_first_run_is_intact(tmp_path):
 
 def test_an_open_reader_does_not_kill_the_run(tmp_path):
     path, output = long_scene(tmp_path), tmp_path / "read.nc"
-    process = subprocess.Popen([sys.executable, "-m", "resim.cli", "run", str(path), "-o",
-                                str(output), "--quiet"], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+    process = start_run(path, output)
     wait_for_records(output, 2, process)
     with xr.open_dataset(output, engine="h5netcdf") as dataset:
         seen = dataset.sizes["time"]
