@@ -47,6 +47,8 @@ class Mode(StrEnum):
 
 
 TRANSPORTS = ("local-implicit", "explicit")
+ORDERS = (1, 2)
+"""Transport orders: 1 upwind, 2 limited second order."""
 
 
 @dataclass
@@ -86,7 +88,9 @@ class Numerics:
     updates; pressure_interval [s]: longest time between them (None = no limit);
     linear_solver: a name in resim.pressure.linear_solvers.SOLVERS; min_step, max_step [s];
     transport: "local-implicit" (default: the few particles that limit the explicit step,
-    next to wells, are updated implicitly) or "explicit" (all under the global CFL limit).
+    next to wells, are updated implicitly) or "explicit" (all under the global CFL limit);
+    transport_order: 1 (upwind) or 2 (limited midpoint reconstruction with SSP-RK2,
+    :mod:`resim.simulator.transport.second_order`; needs the conservative scheme's faces).
     """
 
     scheme: str = "default"
@@ -97,6 +101,7 @@ class Numerics:
     min_step: float = DEFAULT_MIN_STEP
     max_step: float | None = None
     transport: str = "local-implicit"
+    transport_order: int = 1
 
     def validate(self, effects, mode, where="numerics"):
         """Ranges and names, then the rules of every effect in ``effects`` (names)."""
@@ -107,6 +112,13 @@ class Numerics:
                              "one: 'conservative' (the default) is the flux form it limits")
         _check_choice(self.linear_solver, SOLVERS, f"{where}.linear_solver")
         _check_choice(self.transport, TRANSPORTS, f"{where}.transport")
+        if isinstance(self.transport_order, bool) or self.transport_order not in ORDERS:
+            raise ValueError(f"{where}.transport_order: {self.transport_order!r} is not valid; "
+                             "valid values: 1 (upwind), 2 (limited second order)")
+        if self.transport_order == 2 and self.scheme not in ("default", "conservative"):
+            raise ValueError(f"{where}.transport_order = 2 reconstructs on the faces of the "
+                             f"'conservative' scheme; scheme {self.scheme!r} has none: use "
+                             "scheme = 'default' or transport_order = 1")
         for name in effects:
             effect_class(name).check_numerics(self, mode, where)
         check_range(self.cfl, f"{where}.cfl", 0.0, 1.0, lower_open=True)

@@ -230,6 +230,7 @@ def read_numerics(table, effects, where="numerics"):
         min_step=read_quantity(table, "min_step", "time", where, default=defaults.min_step),
         max_step=read_quantity(table, "max_step", "time", where, default=None),
         transport=read_choice(table, "transport", TRANSPORTS, where, default=defaults.transport),
+        transport_order=table.get("transport_order", defaults.transport_order),
     )
 
 

@@ -82,8 +82,8 @@ def build_interval(setup, state, update):
 def step_limit(setup, interval, saturation):
     """(stable step [s], limiting particle, limiting effect name) at ``saturation`` (N,).
 
-    The step obeys cfl / (sum of every active limit's rate) at every particle; the name is
-    that of the largest share at the limiting particle.
+    The step obeys cfl * (the transport's ``cfl_factor``) / (sum of every active limit's
+    rate) at every particle; the name is that of the largest share at the limiting particle.
     """
     transport = interval.transport
     rates = {ADVECTION: transport.advection_rates}
@@ -94,7 +94,8 @@ def step_limit(setup, interval, saturation):
     if not total[particle] > 0:
         return np.inf, particle, ADVECTION
     name = max(rates, key=lambda key: rates[key][particle])
-    return setup.case.numerics.cfl / total[particle], particle, name
+    cfl = setup.case.numerics.cfl * transport.cfl_factor
+    return cfl / total[particle], particle, name
 
 
 def _outlet_terms(setup, fluxes, water, total, outflow):

@@ -19,6 +19,7 @@ from ..pressure.system import PressureSystem, build_scheme
 from .faces import face_conditions, face_particles
 from .fluxes import RECOVERY_TOLERANCE
 from .transport.phase import pair_list
+from .transport.stencil import pair_stencil
 from .wells import place_wells
 
 PRESSURE_TOLERANCE = 1e-9
@@ -57,6 +58,7 @@ class Setup:
     recovery_solver: object = None
     pressure_level: float = 0.0   # [Pa] a closed reservoir's mean level: the simulator's pressure
                                   # is its departure from it; records add it back
+    stencil: object = None        # resim.simulator.transport.stencil.PairStencil (order 2 only)
 
     @property
     def total_pore_volume(self):
@@ -95,6 +97,9 @@ def build_setup(case):
     pairs = None
     if effects.phase_form and case.mode != "pressure":
         pairs = pair_list(system, rock.permeability, thickness)
+    stencil = None
+    if case.numerics.transport_order == 2 and case.mode != "pressure":
+        stencil = pair_stencil(system.scheme, cloud.points)
     _hydrostatic_faces(case.boundary, cloud, scheme, dirichlet, effects, initial)
     level = 0.0
     if not system.has_datum and not case.wells and not effects.time_dependent:
@@ -113,7 +118,7 @@ def build_setup(case):
                  effects, pairs, initial_pressure,
                  ReusedPreconditioner(method, CONSERVATIVE_PRESSURE_TOLERANCE
                                       if system.conservative else PRESSURE_TOLERANCE),
-                 ReusedPreconditioner(method, RECOVERY_TOLERANCE), level)
+                 ReusedPreconditioner(method, RECOVERY_TOLERANCE), level, stencil)
 
 
 def _closed_level(case, cloud, effects, saturation, volumes):

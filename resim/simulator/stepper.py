@@ -154,8 +154,8 @@ def advance_to(setup, state, interval, target_time, timers, stops=NEVER):
         mobilities = setup.mobility.phases(state.saturation)
         explicit_fraction = mobilities[0] / (mobilities[0] + mobilities[1])
         while True:
-            fraction = explicit_fraction.copy()
-            saturation = transport.advance(state.saturation, mobilities, fraction, dt)
+            step = transport.advance(state.saturation, mobilities, explicit_fraction, dt)
+            saturation = step.saturation
             bad = ~np.isfinite(saturation) | (saturation < low) | (saturation > high)
             if not bad.any():
                 break
@@ -174,7 +174,7 @@ def advance_to(setup, state, interval, target_time, timers, stops=NEVER):
             (StepLimit.MAX_STEP if dt >= max_step * (1 - 1e-12) else
              StepLimit.PRESSURE_STEP if target_time >= interval.end_time else StepLimit.REPORT)
         state.limit_counts[limited] = state.limit_counts.get(limited, 0) + 1
-        _accumulate(setup, state, interval, fraction, dt, saturation)
+        _accumulate(setup, state, interval, step, dt)
         state.saturation = saturation
         state.time = state.time + dt if target_time - state.time > dt else target_time
         state.steps += 1
@@ -189,21 +189,19 @@ def advance_to(setup, state, interval, target_time, timers, stops=NEVER):
     return True
 
 
-def _accumulate(setup, state, interval, fraction, dt, new_saturation):
-    """Cumulative volumes over one sub-step dt [s] with the fractional flow (N,) the fluxes
-    carried and the saturation (N,) the step reached."""
+def _accumulate(setup, state, interval, step, dt):
+    """Cumulative volumes over one sub-step dt [s] of a
+    :class:`~resim.simulator.transport.base.TransportStep` (the fractional flow its external
+    outflow carried, the saturation its expansion term used)."""
     transport = interval.transport
+    fraction = step.fraction
     state.water_injected += dt * interval.injection_rate
     produced = transport.external_outflow * fraction
     state.water_produced += dt * produced.sum()
     state.oil_produced += dt * ((transport.external_outflow * (1.0 - fraction)).sum() -
                                 interval.oil_injection_rate)
     if transport.expansion is not None:
-        # the saturations the expansion term used: the old ones, the new ones at the
-        # implicit particles
-        used = state.saturation.copy()
-        used[transport.implicit] = new_saturation[transport.implicit]
-        state.water_released -= dt * float(transport.expansion @ used)
+        state.water_released -= dt * float(transport.expansion @ step.expansion_saturation)
     water, oil = phase_rates(setup.wells, interval.well_rates, fraction)
     state.well_cumulative_water += water * dt
     state.well_cumulative_oil += oil * dt

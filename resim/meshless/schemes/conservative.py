@@ -56,6 +56,12 @@ class ConservativeScheme(Scheme):
     name = "conservative"
     conservative = True
 
+    @property
+    def gradient_coefficients(self):
+        """(Q, d) [1/m] the least-squares gradient weights over ``stencil``'s face neighbours
+        (:mod:`resim.meshless.reconstruction`)."""
+        return self._coefficients
+
     def __init__(self, cloud):
         self.cloud = cloud
         self.faces = virtual_faces(cloud)

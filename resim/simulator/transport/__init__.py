@@ -4,10 +4,12 @@ Two forms share it: :class:`~resim.simulator.transport.upwind.UpwindTransport` (
 upwinding, with the local implicit particles) and
 :class:`~resim.simulator.transport.phase.PhaseTransport` (phase-potential upwinding with
 gravity or capillarity). Each is built from an interval's pair fluxes and external terms
-and gives
+and gives (with ``numerics.transport_order = 2`` wrapped in
+:class:`~resim.simulator.transport.second_order.SecondOrderTransport`)
 
 * ``advection_rates`` (N,) [1/s]: the CFL rate of the advection;
-* ``advance(saturation, mobilities, fraction, dt)``: the saturation after one step;
+* ``advance(saturation, mobilities, fraction, dt)``: the
+  :class:`~resim.simulator.transport.base.TransportStep` of one step;
 * ``implicit`` (the particles updated implicitly, possibly none), ``pairs`` (the pair list
   the effects' step limits use, or None), ``external_outflow`` and ``expansion``.
 
@@ -15,6 +17,7 @@ and gives
 """
 
 from .phase import PhaseTransport
+from .second_order import SecondOrderTransport
 from .upwind import UpwindTransport
 
 
@@ -35,12 +38,16 @@ def build_transport(setup, flux, external, expansion, pressure, factor, saturati
         if not effects.shifts_depend_on_saturation:
             shift_w, shift_o = effects.potential_shifts(saturation)
             psi = shift_w - shift_o
-        return PhaseTransport(pairs, flux, water_source, total_source, outflow, setup.pore_volume,
-                              expansion, derivative, effects, psi)
-    local = setup.case.numerics.transport == "local-implicit"
-    return UpwindTransport(flux, water_source, total_source, outflow, setup.pore_volume,
-                           expansion, derivative, pressure,
-                           setup.mobility.fractional_flow_table if local else None, local)
+        base = PhaseTransport(pairs, flux, water_source, total_source, outflow,
+                              setup.pore_volume, expansion, derivative, effects, psi)
+    else:
+        local = setup.case.numerics.transport == "local-implicit"
+        base = UpwindTransport(flux, water_source, total_source, outflow, setup.pore_volume,
+                               expansion, derivative, pressure,
+                               setup.mobility.fractional_flow_table if local else None, local)
+    if setup.stencil is None:
+        return base
+    return SecondOrderTransport(base, setup.stencil, flux, setup.mobility)
 
 
-__all__ = ["build_transport", "UpwindTransport", "PhaseTransport"]
+__all__ = ["build_transport", "UpwindTransport", "PhaseTransport", "SecondOrderTransport"]

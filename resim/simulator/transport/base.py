@@ -1,6 +1,21 @@
 """What both forms of the transport share: the fixed-flux operator of an interval and the
 external terms the stepper's bookkeeping reads."""
 
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class TransportStep:
+    """One transport step (arrays (N,)): the new saturation, the fractional flow the
+    external outflow carried and the saturation the expansion term used (the stepper's
+    cumulative volumes read both)."""
+
+    saturation: np.ndarray
+    fraction: np.ndarray
+    expansion_saturation: np.ndarray
+
 
 class Transport:
     """Base of :class:`~resim.simulator.transport.upwind.UpwindTransport` and
@@ -9,6 +24,8 @@ class Transport:
 
     operator = None
     pairs = None
+    cfl_factor = 1.0
+    """The fraction of the first-order stable step this form may take."""
 
     @property
     def external_outflow(self):

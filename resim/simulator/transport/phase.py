@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .base import Transport
+from .base import Transport, TransportStep
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,15 +100,20 @@ class PhaseTransport(Transport):
         self.advection_rates = through * max_fractional_flow_derivative / pore_volume
         """(N,) CFL rate of the advection [1/s]."""
 
-    def advance(self, saturation, mobilities, fraction, dt):
-        """Saturation (N,) after one explicit step dt [s] with (lambda_w, lambda_o) and f_w
-        (N,) at ``saturation``."""
+    def psi_at(self, saturation):
+        """(N,) [Pa] Phi_o - Phi_w at ``saturation`` (N,)."""
         psi = self.psi
         if psi is None:
             shift_w, shift_o = self.effects.potential_shifts(saturation)
             psi = shift_w - shift_o
-        return advance_phases(self.operator, saturation, mobilities[0], mobilities[1], psi,
-                              fraction, dt)
+        return np.broadcast_to(psi, saturation.shape).astype(float)
+
+    def advance(self, saturation, mobilities, fraction, dt):
+        """:class:`TransportStep` of one explicit step dt [s] with (lambda_w, lambda_o) and
+        f_w (N,) at ``saturation``."""
+        new = advance_phases(self.operator, saturation, mobilities[0], mobilities[1],
+                             self.psi_at(saturation), fraction, dt)
+        return TransportStep(new, fraction, saturation)
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,24 +177,40 @@ def water_pair_fluxes(rows, cols, total_flux, transmissibility, psi, lam_w, lam_
     """Water flux (P,) [m^3/s] from rows to cols of every pair, phase-potential upwinded."""
     for k in range(rows.shape[0]):
         i, j = rows[k], cols[k]
-        flux = total_flux[k]
-        a = transmissibility[k] * (psi[i] - psi[j])
-        if a >= 0.0:
-            if flux >= 0.0:        # oil flows i -> j whatever water does
-                lo = lam_o[i]
-                lw = lam_w[i] if flux - lo * a > 0.0 else lam_w[j]
-            else:                  # water flows j -> i whatever oil does
-                lw = lam_w[j]
-                lo = lam_o[i] if flux + lw * a > 0.0 else lam_o[j]
-        else:
-            if flux > 0.0:         # water flows i -> j whatever oil does
-                lw = lam_w[i]
-                lo = lam_o[i] if flux + lw * a > 0.0 else lam_o[j]
-            else:                  # oil flows j -> i whatever water does
-                lo = lam_o[j]
-                lw = lam_w[i] if flux - lo * a > 0.0 else lam_w[j]
-        total = lw + lo
-        out[k] = lw / total * (flux - lo * a) if total > 0.0 else 0.0
+        out[k] = pair_water(total_flux[k], transmissibility[k] * (psi[i] - psi[j]),
+                            lam_w[i], lam_o[i], lam_w[j], lam_o[j])
+
+
+@numba.njit(cache=True)
+def water_pair_fluxes_sided(rows, cols, total_flux, transmissibility, psi, lw_row, lo_row,
+                            lw_col, lo_col, out):
+    """As :func:`water_pair_fluxes` with each pair's mobilities (P,) on its row's and its
+    column's side (the second-order transport's midpoint values)."""
+    for k in range(rows.shape[0]):
+        out[k] = pair_water(total_flux[k], transmissibility[k] * (psi[rows[k]] - psi[cols[k]]),
+                            lw_row[k], lo_row[k], lw_col[k], lo_col[k])
+
+
+@numba.njit(cache=True)
+def pair_water(flux, a, lw_i, lo_i, lw_j, lo_j):
+    """Water flux [m^3/s] i -> j of a pair with total flux ``flux`` and buoyancy term a =
+    T (psi_i - psi_j), each phase's mobility from its upwind side (see module docstring)."""
+    if a >= 0.0:
+        if flux >= 0.0:        # oil flows i -> j whatever water does
+            lo = lo_i
+            lw = lw_i if flux - lo * a > 0.0 else lw_j
+        else:                  # water flows j -> i whatever oil does
+            lw = lw_j
+            lo = lo_i if flux + lw * a > 0.0 else lo_j
+    else:
+        if flux > 0.0:         # water flows i -> j whatever oil does
+            lw = lw_i
+            lo = lo_i if flux + lw * a > 0.0 else lo_j
+        else:                  # oil flows j -> i whatever water does
+            lo = lo_j
+            lw = lw_i if flux - lo * a > 0.0 else lw_j
+    total = lw + lo
+    return lw / total * (flux - lo * a) if total > 0.0 else 0.0
 
 
 @numba.njit(cache=True)

@@ -33,7 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ...fluids.tables import table_lookup
-from .base import Transport
+from .base import Transport, TransportStep
 
 IMPLICIT_GAIN = 8.0
 """Explicit step gain sought by the local implicit step (see module docstring)."""
@@ -66,10 +66,17 @@ class UpwindTransport(Transport):
         """(N,) CFL rate of the advection [1/s] (zero at the implicit particles)."""
 
     def advance(self, saturation, mobilities, fraction, dt):
-        """Saturation (N,) after one step dt [s]; ``fraction`` f_w (N,) at ``saturation`` is
-        overwritten at the implicit particles with their new values (the fluxes leaving them
-        carry those)."""
-        return advance(self.operator, saturation, fraction, dt, self.implicit, self.table)
+        """:class:`TransportStep` of one step dt [s] from ``saturation`` (N,) with f_w
+        ``fraction`` (N,) there (not changed); the step's fraction is the new value at the
+        implicit particles (the fluxes leaving them carry those), as is the saturation the
+        expansion term used."""
+        fraction = fraction.copy()
+        new = advance(self.operator, saturation, fraction, dt, self.implicit, self.table)
+        used = saturation
+        if self.implicit.size:
+            used = saturation.copy()
+            used[self.implicit] = new[self.implicit]
+        return TransportStep(new, fraction, used)
 
 
 @dataclass(frozen=True, eq=False)

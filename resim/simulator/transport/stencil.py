@@ -1,0 +1,115 @@
+"""The pair stencil of the second-order transport: the faces of the conservative operator,
+their particles' least-squares gradients and the limited saturations at the pair midpoints.
+
+For pair k = (I, J) of the faces (I < J) and each of its particles, the saturation is
+reconstructed at the pair midpoint from that particle's corrected gradient
+(:mod:`resim.meshless.reconstruction`, exact for linear fields)::
+
+    S_I,k = S_I + psi_I G_I . (x_J - x_I) / 2,
+
+with the Barth-Jespersen factor psi_I in [0, 1], the largest that keeps every midpoint
+value of I within the minimum and maximum of S over I and its face neighbours. A linear
+field is reconstructed exactly (psi = 1: its midpoint values lie between the two
+particles'), a local extremum falls back to first order (psi = 0).
+"""
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .phase import csr_values
+
+
+@dataclass(frozen=True, eq=False)
+class PairStencil:
+    """Faces and gradients of the transport (built once per run).
+
+    rows, cols (P,) int64: the pairs, rows < cols; row_slot, col_slot (P,): the position of
+    the pair in its row's and its column's neighbour list; offsets (N+1,), neighbours (Q,),
+    coefficients (Q, d): each particle's face neighbours and gradient weights [1/m];
+    points (N, d) [m].
+    """
+
+    rows: np.ndarray
+    cols: np.ndarray
+    row_slot: np.ndarray
+    col_slot: np.ndarray
+    offsets: np.ndarray
+    neighbours: np.ndarray
+    coefficients: np.ndarray
+    points: np.ndarray
+
+    @property
+    def n_particles(self):
+        return self.offsets.size - 1
+
+    def pair_values(self, matrix):
+        """(P,) entries matrix[I, J] of a CSR matrix (N, N) with sorted indices."""
+        out = np.zeros(self.rows.size)
+        csr_values(matrix.indptr, matrix.indices, matrix.data, self.rows, self.cols, out)
+        return out
+
+    def midpoint_values(self, saturation):
+        """(S_row, S_col) (P,) the limited saturations of the module docstring at the pairs'
+        midpoints, from the row's and from the column's particle."""
+        values = np.empty(self.neighbours.size)
+        limited_midpoint_values(saturation, self.points, self.offsets, self.neighbours,
+                                self.coefficients, values)
+        return values[self.row_slot], values[self.col_slot]
+
+    def net_outflow(self, flux):
+        """(N,) sum over the pairs of flux (P,) positive from rows to cols."""
+        n = self.n_particles
+        return np.bincount(self.rows, flux, n) - np.bincount(self.cols, flux, n)
+
+
+def pair_stencil(scheme, points):
+    """The :class:`PairStencil` of a face-based scheme (``conservative``); ValueError for a
+    scheme without faces."""
+    faces = getattr(scheme, "faces", None)
+    if faces is None:
+        raise ValueError(f"numerics.transport_order = 2 reconstructs on the faces of the "
+                         f"'conservative' scheme; scheme {scheme.name!r} has none: use "
+                         "scheme = 'default' (or 'conservative') or transport_order = 1")
+    offsets, neighbours, _ = scheme.stencil
+    rows = faces.left.astype(np.int64)
+    cols = faces.right.astype(np.int64)
+    n = offsets.size - 1
+    keys = np.repeat(np.arange(n, dtype=np.int64), np.diff(offsets)) * n + neighbours
+    row_slot = np.searchsorted(keys, rows * n + cols)
+    col_slot = np.searchsorted(keys, cols * n + rows)
+    return PairStencil(rows, cols, row_slot, col_slot, offsets, neighbours.astype(np.int64),
+                       scheme.gradient_coefficients, np.ascontiguousarray(points, float))
+
+
+@numba.njit(cache=True)
+def limited_midpoint_values(saturation, points, offsets, neighbours, coefficients, out):
+    """out[slot] = S_I + psi_I G_I . (x_K - x_I) / 2 for every neighbour slot of every I."""
+    n, d = points.shape
+    gradient = np.empty(d)
+    for i in range(n):
+        s = saturation[i]
+        low = s
+        high = s
+        gradient[:] = 0.0
+        for slot in range(offsets[i], offsets[i + 1]):
+            k = neighbours[slot]
+            difference = saturation[k] - s
+            low = min(low, saturation[k])
+            high = max(high, saturation[k])
+            for a in range(d):
+                gradient[a] += coefficients[slot, a] * difference
+        factor = 1.0
+        for slot in range(offsets[i], offsets[i + 1]):
+            k = neighbours[slot]
+            change = 0.0
+            for a in range(d):
+                change += 0.5 * gradient[a] * (points[k, a] - points[i, a])
+            out[slot] = change
+            if change > 0.0:
+                factor = min(factor, (high - s) / change)
+            elif change < 0.0:
+                factor = min(factor, (low - s) / change)
+        for slot in range(offsets[i], offsets[i + 1]):
+            out[slot] = s + factor * out[slot]

@@ -1,0 +1,145 @@
+"""Second-order transport (numerics.transport_order = 2): convergence on a smooth advected
+profile, bounds and exact conservation on lattices and jittered clouds, and the simulator
+with it and every transport effect on."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.special import erf
+
+import resim
+from resim.fluids.mobility import PhaseMobility
+from resim.fluids.relperm import CoreyRelPerm
+from resim.meshless.schemes.conservative import ConservativeScheme
+from resim.simulator.transport.second_order import SecondOrderTransport
+from resim.simulator.transport.stencil import pair_stencil
+from resim.simulator.transport.upwind import UpwindTransport
+
+SWC = SOR = 0.1
+LINEAR = CoreyRelPerm(SWC, SOR, 1.0, 1.0)   # f_w = (S - swc) / (1 - swc - sor) at equal mu
+MU = 1e-3
+VELOCITY = 1.0            # [m/s] along x, unit porosity
+WIDTH, START, END_TIME = 0.08, 0.3, 0.3
+
+
+def profile(x, time):
+    """The advected smooth front: S from 1 - sor (behind) to swc (ahead), centre moving at
+    u / (1 - swc - sor)."""
+    centre = START + VELOCITY * time / (1.0 - SWC - SOR)
+    return SWC + 0.5 * (1.0 - SWC - SOR) * (1.0 - erf((x - centre) / WIDTH))
+
+
+def channel(spacing, jitter=0.0):
+    """(cloud, scheme) of the unit x 0.1 channel."""
+    lower, upper = [0.0, 0.0], [1.0, 0.1]
+    if jitter:
+        cloud = resim.perturbed_lattice(lower, upper, spacing, jitter, seed=3, layout="cell")
+    else:
+        cloud = resim.lattice(lower, upper, spacing, layout="cell")
+    return cloud, ConservativeScheme(cloud)
+
+
+def uniform_flow(scheme, n):
+    """(pair fluxes (N, N) CSR, inflow (N,), outflow (N,)) [m^3/s] of u = (VELOCITY, 0)."""
+    faces = scheme.faces
+    flux = VELOCITY * faces.area[:, 0]
+    matrix = sp.csr_matrix((np.concatenate([flux, -flux]),
+                            (np.concatenate([faces.left, faces.right]),
+                             np.concatenate([faces.right, faces.left]))), shape=(n, n))
+    inflow = VELOCITY * faces.side_area[:, 0]
+    outflow = VELOCITY * faces.side_area[:, 1]
+    # the flux form's faces close every cell: the cells' balances are exact to round-off
+    net = np.asarray(matrix.sum(axis=1)).ravel() - inflow + outflow
+    assert np.abs(net).max() < 1e-12 * VELOCITY * 0.1
+    return matrix.sorted_indices(), inflow, outflow
+
+
+def advect(spacing, order, jitter=0.0, cfl=0.9, end_time=END_TIME):
+    """(points, saturation, pore volume, water in the domain over time) after advecting the
+    profile to ``end_time`` with the transport of ``order``."""
+    cloud, scheme = channel(spacing, jitter)
+    n = cloud.n_particles
+    flux, inflow, outflow = uniform_flow(scheme, n)
+    mobility = PhaseMobility(LINEAR, MU, MU)
+    pore = scheme.volumes.copy()
+    transport = UpwindTransport(flux, inflow * 1.0, inflow, outflow, pore, None,
+                                mobility.max_fractional_flow_derivative, np.zeros(n), None,
+                                False)
+    if order == 2:
+        transport = SecondOrderTransport(transport, pair_stencil(scheme, cloud.points), flux,
+                                         mobility)
+    x = cloud.points[:, 0]
+    saturation = profile(x, 0.0)
+    rate = transport.advection_rates.max()
+    steps = int(np.ceil(end_time * rate / (cfl * transport.cfl_factor)))
+    dt = end_time / steps
+    water = [pore @ saturation]
+    injected = produced = 0.0
+    for _ in range(steps):
+        lam_w, lam_o = mobility.phases(saturation)
+        step = transport.advance(saturation, (lam_w, lam_o), lam_w / (lam_w + lam_o), dt)
+        injected += dt * inflow.sum()
+        produced += dt * outflow @ step.fraction
+        saturation = step.saturation
+        water.append(pore @ saturation - injected + produced)
+    return cloud.points, saturation, pore, np.array(water)
+
+
+def l1_error(points, saturation, pore):
+    exact = profile(points[:, 0], END_TIME)
+    return float(pore @ np.abs(saturation - exact) / pore.sum())
+
+
+def fitted_rate(spacings, errors):
+    return np.polyfit(np.log(spacings), np.log(errors), 1)[0]
+
+
+SPACINGS = (1 / 50, 1 / 100, 1 / 200)
+
+
+def test_order_two_converges_at_rate_above_1_7_on_a_smooth_profile():
+    # measured: order 2 rate 1.92 (L1 3.8e-3, 1.0e-3, 2.7e-4), order 1 rate 0.96
+    errors = {order: [l1_error(*advect(h, order)[:3]) for h in SPACINGS] for order in (1, 2)}
+    assert fitted_rate(SPACINGS, errors[2]) >= 1.7
+    assert 0.9 < fitted_rate(SPACINGS, errors[1]) < 1.1  # upwinding: first order
+    assert errors[2][-1] < 0.3 * errors[1][-1]          # measured 0.24
+
+
+@pytest.mark.parametrize("jitter", [0.0, 0.3])
+def test_order_two_stays_in_bounds_and_conserves_water_to_round_off(jitter):
+    # a sharp front (the limiters' work) on a lattice and on a jittered cloud
+    points, saturation, pore, water = advect(1 / 80, 2, jitter, end_time=0.25)
+    assert saturation.min() >= SWC - 1e-14 and saturation.max() <= 1 - SOR + 1e-14
+    assert np.abs(water - water[0]).max() <= 1e-13 * water[0]
+
+
+
+CASES = {   # coarse and short: the bounds and balances, not the answers
+    "quarter_five_spot": {"particles.spacing": 30.0, "particles.jitter": 0.3,
+                          "schedule.end_pvi": 0.5},
+    "cross_section_waterflood": {"particles.spacing": 6.0, "schedule.end_pvi": 0.3},
+    "gravity_segregation": {"particles.spacing": 2.0, "schedule.end": 400 * 86400.0},
+    "compressible_depletion": {"particles.spacing": 30.0},
+    "stress_sensitive": {"particles.spacing": 30.0, "schedule.end_pvi": 0.3},
+}
+
+
+def shipped(name, settings):
+    from pathlib import Path
+
+    case = resim.load_case(Path(__file__).resolve().parents[2] / "cases" / f"{name}.toml")
+    case.numerics.transport_order = 2
+    for key, value in settings.items():
+        section, field = key.split(".")
+        setattr(getattr(case, section), field, value)
+    return case
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_shipped_cases_with_order_two_keep_bounds_and_water_balance(name):
+    case = shipped(name, CASES[name])
+    dataset = resim.run(case)
+    saturation = dataset["water_saturation"].values
+    low, high = case.relperm.swc, 1.0 - case.relperm.sor
+    assert saturation.min() >= low - 1e-10 and saturation.max() <= high + 1e-10
+    assert np.abs(dataset["water_volume_balance_relative"].values).max() <= 1e-12
