@@ -24,6 +24,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .amg import AMGHierarchy, right_gmres
+
 DIRECT_LIMIT = 50_000
 """Most non-zeros solved directly by ``auto``: above it AMG-preconditioned GMRES is
 faster: the LU fill of a 20-neighbour stencil grows quickly (3600 particles: LU 57 ms,
@@ -141,23 +143,44 @@ def _solve_named(matrix, rhs, method, rtol, x0, max_iterations):
     return x, LinearSolveInfo(method, info_iterations, residual, setup, elapsed)
 
 
+STRUCTURE_SLOWDOWN = 1.5
+"""A reused AMG structure (coarse grids, interpolations) is rebuilt before the next solve
+once a solve's convergence rate (residual decades per iteration) has fallen below
+1 / STRUCTURE_SLOWDOWN of the rate measured when it was built: a build costs about six
+V-cycles more than a refresh (14,400 particles: 18 ms against 5 ms, a cycle 2.2 ms), and a
+fresh solve takes about nine."""
+
+TRIAL_ALLOWANCE = 2.0
+"""A solve with a reused structure is given TRIAL_ALLOWANCE times the iterations its build
+rate predicts (plus two); a structure that has stopped working is rebuilt there and the
+solve continues from the iterate it reached (nothing is solved twice)."""
+
+
 class ReusedPreconditioner:
     """An iterative solver that keeps its preconditioner across a sequence of similar systems.
 
-    In a time loop the pressure matrix changes slowly (mobility moves with the
-    saturation front), so an AMG hierarchy built for an earlier matrix stays a
-    good preconditioner; it is rebuilt when the iteration count doubles (plus
-    five) since the build, or when the shape changes. Results are checked
-    against the current matrix, so reuse never changes what is solved.
+    In a time loop the pressure matrix changes slowly (mobility moves with the saturation
+    front). The AMG structure built for an earlier matrix is kept and only its Galerkin
+    operators are recomputed for every new matrix (:meth:`AMGHierarchy.refresh`); the
+    structure is rebuilt when it stops working: when a solve's convergence rate falls
+    below 1 / :data:`STRUCTURE_SLOWDOWN` of its rate at the build (rebuilt before the next
+    solve), or when a solve overruns its :data:`TRIAL_ALLOWANCE` (rebuilt at once, the solve
+    continuing from its iterate), or when the shape changes. An ILU factor is kept as it
+    is, under the same rule. Each solve starts from the previous solution when that is
+    closer than zero (the pressure of the last update). Results are checked against the
+    current matrix and tolerance, so reuse never changes what is solved. ``builds`` counts
+    structure builds, ``refreshes`` the reuses, ``solves`` the calls.
     """
 
     def __init__(self, method="auto", rtol=1e-10):
         check_solver_name(method)
         self.method, self.rtol = method, rtol
         self._preconditioner = None
-        self._shape = None
-        self._built_iterations = None
-        self.builds = 0
+        self._kind = None
+        self._rate = None
+        self._stale = False
+        self._previous = None
+        self.builds = self.refreshes = self.solves = 0
 
     def solve(self, matrix, rhs, x0=None):
         """x (n,) and LinearSolveInfo, as :func:`solve_linear`."""
@@ -165,42 +188,108 @@ class ReusedPreconditioner:
         method = choose_solver(self.method, matrix.nnz)
         if method == "direct" or np.any(matrix.diagonal() == 0):
             return solve_linear(matrix, rhs, "direct", rtol=self.rtol)
+        self.solves += 1
         start = time.perf_counter()
-        rebuilt = self._preconditioner is None or self._shape != matrix.shape
-        if rebuilt:
-            self._build(matrix, method)
+        krylov, kind = method.split("-")
+        fresh = not self._reusable(matrix, kind)
+        operator = self._prepare(matrix, kind, fresh)
         setup = time.perf_counter() - start
-        budget = None if rebuilt else 2 * self._built_iterations + 5
-        x, iterations = _krylov(matrix, rhs, self._preconditioner, method.split("-")[0],
-                                self.rtol, x0, 20, budget)
-        residual = _relative_residual(matrix, x, rhs)
-        if not rebuilt and (residual > 10 * self.rtol or
-                            iterations > 2 * self._built_iterations + 5):
-            self._preconditioner = None
-            return self.solve(matrix, rhs, x0)
-        if rebuilt:
-            self._built_iterations = iterations
+        x0, initial = self._start(operator, rhs, x0)
+        budget = None if fresh else self._budget(initial, self.rtol * np.linalg.norm(rhs))
+        x, iterations = self._iterate(operator, rhs, x0, krylov, budget)
+        residual = _relative_residual(operator, x, rhs)
+        limit = self.rtol if krylov == "gmres" else 10 * self.rtol
+        if not fresh and not residual <= limit:
+            # the structure stopped working: rebuild it and go on from the iterate reached
+            rebuild = time.perf_counter()
+            operator = self._prepare(matrix, kind, True)
+            setup += time.perf_counter() - rebuild
+            x, more = self._iterate(operator, rhs, x, krylov, None)
+            iterations += more
+            residual = _relative_residual(operator, x, rhs)
+            fresh = True
+        self._judge(fresh, initial, residual * np.linalg.norm(rhs), iterations)
         if not residual <= 10 * self.rtol:
+            self._preconditioner = None
             if self.method == "auto":
                 return solve_linear(matrix, rhs, "direct", rtol=self.rtol)
             raise LinearSolverError(f"{method} stopped at relative residual {residual:.3g} after "
                                     f"{iterations} iterations (tolerance {self.rtol:g})")
+        self._previous = x
         elapsed = time.perf_counter() - start - setup
         return x, LinearSolveInfo(method, iterations, residual, setup, elapsed)
 
-    def _build(self, matrix, method):
-        self._preconditioner = make_preconditioner(matrix, method.split("-")[1])
-        self._shape = matrix.shape
-        self.builds += 1
+    def _reusable(self, matrix, kind):
+        """True if the kept preconditioner may serve ``matrix``: same kind, not stale, built
+        for its shape (an AMG structure: for its pattern, :meth:`AMGHierarchy.fits`)."""
+        kept = self._preconditioner
+        if self._stale or self._kind != kind or kept is None:
+            return False
+        return kept.fits(matrix) if kind == "amg" else kept.shape == matrix.shape
+
+    def _prepare(self, matrix, kind, fresh):
+        """The operator to iterate on, with the preconditioner built (fresh) or refreshed for
+        it (an ILU factor is kept as it is)."""
+        if fresh:
+            self._preconditioner = AMGHierarchy(matrix) if kind == "amg" else \
+                make_preconditioner(matrix, kind)
+            self._kind, self._stale = kind, False
+            self.builds += 1
+        elif kind == "amg":
+            self._preconditioner.refresh(matrix)
+            self.refreshes += 1
+        return matrix
+
+    def _iterate(self, matrix, rhs, x0, krylov, budget):
+        """(x, iterations) of the Krylov method from x0 (None: zero), at most ``budget``
+        iterations (None: 20 restarts of 50)."""
+        if krylov != "gmres":
+            return _krylov(matrix, rhs, self._operator, krylov, self.rtol, x0, 20, budget)
+        apply = self._preconditioner.cycle if isinstance(self._preconditioner, AMGHierarchy) \
+            else self._preconditioner.matvec
+        return right_gmres(matrix, rhs, apply, x0, self.rtol * np.linalg.norm(rhs),
+                           1000 if budget is None else budget)
+
+    def _start(self, matrix, rhs, x0):
+        """(x0 or None, |rhs - A x0|): the given start, else the previous solution when it is
+        closer to the solution than zero."""
+        scale = float(np.linalg.norm(rhs))
+        if x0 is None and self._previous is not None and self._previous.shape == rhs.shape:
+            x0 = self._previous
+        if x0 is None:
+            return None, scale
+        initial = float(np.linalg.norm(rhs - matrix @ x0))
+        return (x0, initial) if initial < scale else (None, scale)
+
+    def _budget(self, initial, target):
+        """Iterations a reused structure is given: TRIAL_ALLOWANCE times what its build rate
+        predicts for the decades from ``initial`` to ``target`` (residual norms), plus two."""
+        decades = math.log10(max(initial, 1e-300) / max(target, 1e-300))
+        return math.ceil(TRIAL_ALLOWANCE * max(decades, 0.0) / self._rate) + 2
+
+    def _judge(self, fresh, initial, final, iterations):
+        """Record the build's convergence rate, or mark the structure stale when a reused
+        one has slowed below 1 / STRUCTURE_SLOWDOWN of it."""
+        if iterations == 0 or not final > 0 or not initial > 0:
+            return
+        rate = math.log10(initial / final) / iterations
+        if fresh:
+            self._rate = max(rate, 1e-3)
+        elif rate < self._rate / STRUCTURE_SLOWDOWN:
+            self._stale = True
+
+    @property
+    def _operator(self):
+        if isinstance(self._preconditioner, AMGHierarchy):
+            return self._preconditioner.preconditioner()
+        return self._preconditioner
 
 
 def make_preconditioner(matrix, kind):
-    """A LinearOperator approximating matrix^-1: kind "amg" or "ilu"."""
+    """A LinearOperator approximating matrix^-1: kind "amg" (one V-cycle of
+    :class:`AMGHierarchy`) or "ilu"."""
     if kind == "amg":
-        import pyamg
-
-        hierarchy = pyamg.ruge_stuben_solver(matrix, max_coarse=1000, coarse_solver="splu")
-        return hierarchy.aspreconditioner(cycle="V")
+        return AMGHierarchy(matrix).preconditioner()
     if kind == "ilu":
         factor = spla.spilu(matrix.tocsc(), drop_tol=1e-5, fill_factor=10)
         return spla.LinearOperator(matrix.shape, factor.solve)
