@@ -115,18 +115,17 @@ class PressureSystem:
         """Raise ValueError where a free particle's row degenerated (scale-free tests, so any
         mobility contrast passes): its diagonal vanishes against the row's own entries, or the
         whole row is round-off against the couplings of its neighbours to it."""
-        magnitude = np.abs(data[self.scheme.diagonal_position])
-        entries = np.abs(data)
-        row_scale = _row_abs_sums(self.scheme.indptr, entries)
-        coupling = np.bincount(self.scheme.indices, weights=entries,
-                               minlength=magnitude.size) - magnitude
+        scheme = self.scheme
         free = ~self.dirichlet.mask
+        magnitude, row_scale, coupling = _row_measures(scheme.indptr, scheme.indices, data,
+                                                       scheme.diagonal_position)
         vanished = free & ~((magnitude > DEGENERATE_ROW * row_scale) &
                             (row_scale > ROUND_OFF_ROW * coupling))
         if vanished.any():
             i = int(np.flatnonzero(vanished)[0])
             raise ValueError(_degenerate_message(self.scheme, self.cloud, i, magnitude[i],
                                                  row_scale[i], coupling[i], int(vanished.sum())))
+
     def full_rhs(self, source):
         """(N,) right-hand side of every row before Dirichlet elimination."""
         rhs = np.array(source, dtype=float, copy=True)
@@ -203,11 +202,25 @@ class PressureSystem:
         return bordered, np.append(rhs, 0.0)
 
 
-def _row_abs_sums(indptr, values):
-    """(N,) sum of the values (nnz,) of each CSR row (indptr (N + 1,))."""
-    counts = np.diff(indptr)
-    rows = np.repeat(np.arange(counts.size), counts)
-    return np.bincount(rows, weights=values, minlength=counts.size)
+@numba.njit(cache=True)
+def _row_measures(indptr, indices, data, diagonal_position):
+    """(N,) of a CSR matrix: |diagonal|, the sum of the row's |entries| and the sum of the
+    |off-diagonal entries| of the column (its neighbours' couplings to it), in one pass."""
+    n = indptr.shape[0] - 1
+    magnitude = np.empty(n)
+    row_scale = np.zeros(n)
+    coupling = np.zeros(n)
+    for i in range(n):
+        total = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            value = abs(data[k])
+            total += value
+            coupling[indices[k]] += value
+        row_scale[i] = total
+        magnitude[i] = abs(data[diagonal_position[i]])
+    for i in range(n):
+        coupling[i] -= magnitude[i]
+    return magnitude, row_scale, coupling
 
 
 def _degenerate_message(scheme, cloud, i, diagonal, row_scale, coupling, count):

@@ -17,6 +17,7 @@ domain needs ``sum_I b_I = 0`` and pins phi at one particle. The result is an
 antisymmetric CSR matrix of volumetric fluxes F_IJ [m^3/s], positive from I to J.
 """
 
+import weakref
 from dataclasses import dataclass
 
 import numba
@@ -85,18 +86,99 @@ def operator_fluxes(setup, assembled, pressure, net_outflow):
     """:class:`PairFluxes` of a flux form: the operator's own face outflows (times the model
     thickness) [m^3/s], with what the iterative solve left over routed along a spanning tree
     so that every particle balances ``net_outflow`` (N,) [m^3/s] to round-off. No recovery
-    solve: ``correction_norm`` is the largest routed flux, the solve's conservation error."""
+    solve: ``correction_norm`` is the largest routed flux, the solve's conservation error.
+    The pair pattern and the tree are the cloud's, built once (:class:`FacePairs`)."""
     system = setup.system
     faces = system.scheme.faces
+    pairs = face_pairs(faces, setup.fixed_pressure)
     outflow = face_outflows(system, assembled, pressure) * setup.thickness
-    n = system.n_particles
+    data = np.zeros(pairs.indices.size)
+    _scatter_faces(pairs.forward, pairs.backward, outflow, data)
+    shape = (pairs.n_particles,) * 2
+    row_sums = sp.csr_matrix((data, pairs.indices, pairs.indptr), shape=shape) @ \
+        np.ones(pairs.n_particles)
+    remainder = net_outflow - row_sums
+    sent = _accumulate_up(pairs.order, pairs.parent, remainder, setup.fixed_pressure)
+    children = pairs.children
+    _scatter_faces(pairs.up[children], pairs.down[children], sent[children], data)
+    indices, indptr = pairs.indices, pairs.indptr
+    if not data.all():       # a face without flux is left out, as scipy's sums leave it
+        indices, indptr = indices.copy(), indptr.copy()
+    flux = sp.csr_matrix((data, indices, indptr), shape=shape)
+    flux.eliminate_zeros()
+    return PairFluxes(flux, float(np.abs(sent).max(initial=0.0)),
+                      float(np.abs(outflow).max(initial=0.0)))
+
+
+@dataclass(frozen=True, eq=False)
+class FacePairs:
+    """The (N, N) pattern of a cloud's face pairs (both directions, sorted) and where every
+    face's outflow goes in it (forward (F,): row left, column right; backward (F,): the
+    reverse), and the breadth-first spanning tree of the pairs that routes a remainder to
+    the prescribed-pressure particles (or one root): order (N,), parent (N,) (-1 at a root),
+    the tree's children, and up / down (N,) the positions of (child, parent) and
+    (parent, child)."""
+
+    n_particles: int
+    indptr: np.ndarray
+    indices: np.ndarray
+    forward: np.ndarray
+    backward: np.ndarray
+    order: np.ndarray
+    parent: np.ndarray
+    children: np.ndarray
+    up: np.ndarray
+    down: np.ndarray
+
+
+_FACE_PAIRS = weakref.WeakKeyDictionary()
+
+
+def face_pairs(faces, fixed_mask):
+    """:class:`FacePairs` of the faces (:class:`resim.meshless.faces.VirtualFaces`) with the
+    prescribed-pressure particles ``fixed_mask`` (N,) as roots, built once per faces."""
+    key = fixed_mask.tobytes()
+    kept = _FACE_PAIRS.get(faces)
+    if kept is not None and kept[0] == key:
+        return kept[1]
+    n = fixed_mask.size
     rows = np.concatenate([faces.left, faces.right])
     columns = np.concatenate([faces.right, faces.left])
-    flux = sp.csr_matrix((np.concatenate([outflow, -outflow]), (rows, columns)), shape=(n, n))
     graph = sp.csr_matrix((np.ones(rows.size), (rows, columns)), shape=(n, n))
-    routed = _route_remainder(flux, net_outflow, setup.fixed_pressure, graph)
-    correction = float(np.abs((routed - flux).data).max(initial=0.0))
-    return PairFluxes(routed, correction, float(np.abs(outflow).max(initial=0.0)))
+    graph.sort_indices()
+    indptr, indices = graph.indptr.astype(np.int64), graph.indices.astype(np.int64)
+    forward = _pair_positions(indptr, indices, faces.left, faces.right)
+    backward = _pair_positions(indptr, indices, faces.right, faces.left)
+    roots = np.flatnonzero(fixed_mask)
+    if roots.size == 0:
+        roots = np.array([int(np.argmax(np.diff(indptr)))])
+    order, parent = _spanning_tree(indptr, indices, roots.astype(np.int64))
+    children = order[parent[order] >= 0]
+    up = np.full(n, -1, dtype=np.int64)
+    down = np.full(n, -1, dtype=np.int64)
+    up[children] = _pair_positions(indptr, indices, children, parent[children])
+    down[children] = _pair_positions(indptr, indices, parent[children], children)
+    pairs = FacePairs(n, indptr, indices, forward, backward, order, parent, children, up, down)
+    _FACE_PAIRS[faces] = (key, pairs)
+    return pairs
+
+
+@numba.njit(cache=True)
+def _pair_positions(indptr, indices, rows, columns):
+    """(k,) the positions of the entries (rows[k], columns[k]) in a sorted CSR pattern."""
+    out = np.empty(rows.shape[0], dtype=np.int64)
+    for k in range(rows.shape[0]):
+        start, stop = indptr[rows[k]], indptr[rows[k] + 1]
+        out[k] = start + np.searchsorted(indices[start:stop], columns[k])
+    return out
+
+
+@numba.njit(cache=True)
+def _scatter_faces(forward, backward, values, data):
+    """data[forward] += values and data[backward] -= values, face by face."""
+    for f in range(values.shape[0]):
+        data[forward[f]] += values[f]
+        data[backward[f]] -= values[f]
 
 
 def _route_remainder(flux, net_outflow, fixed_mask, graph):
