@@ -44,11 +44,13 @@ class AMGHierarchy:
         built = pyamg.ruge_stuben_solver(fine, max_coarse=1000, coarse_solver="splu")
         self.transfers = [(level.P.tocsr(), level.R.tocsr()) for level in built.levels[:-1]]
         self._patterns = []      # (A P, R A P) of every level, structural
-        product = _ones(fine)
+        coarse = _ones(fine)
         for interpolation, restriction in self.transfers:
-            left = _structural_product(product, _ones(interpolation))
-            product = _structural_product(_ones(restriction), left)
+            left = _structural_product(coarse, _ones(interpolation))
+            product = _structural_product(_ones(restriction), _ones_of(left))
             self._patterns.append((left, product))
+            coarse = _ones_of(product)
+        del coarse
         self.refresh(matrix)
 
     @property
@@ -116,20 +118,27 @@ def _ones(matrix):
                          shape=matrix.shape)
 
 
+def _ones_of(pattern):
+    """The matrix of ones on a pattern (indptr, indices, shape)."""
+    indptr, indices, shape = pattern
+    return sp.csr_matrix((np.ones(indices.size), indices, indptr), shape=shape)
+
+
 def _structural_product(left, right):
-    """left @ right of two matrices of ones: every structural entry of the product, sorted
-    (its values count the paths; they cannot cancel)."""
+    """The pattern of left @ right for two matrices of ones, every structural entry, sorted
+    (the values count paths, so nothing cancels): (indptr, indices, shape), no values kept."""
     product = (left @ right).tocsr()
     product.sort_indices()
-    return product
+    return product.indptr, product.indices, product.shape
 
 
 def _product(left, right, pattern):
-    """left @ right (CSR) on the pattern of ``pattern`` (:func:`_structural_product`)."""
-    data = np.zeros(pattern.indices.size)
+    """left @ right (CSR) on a pattern of :func:`_structural_product`."""
+    indptr, indices, shape = pattern
+    data = np.zeros(indices.size)
     _product_values(left.indptr, left.indices, left.data, right.indptr, right.indices,
-                    right.data, pattern.indptr, pattern.indices, data)
-    return sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=pattern.shape)
+                    right.data, indptr, indices, data)
+    return sp.csr_matrix((data, indices, indptr), shape=shape)
 
 
 @numba.njit(cache=True)

@@ -105,7 +105,7 @@ def test_the_product_kernel_holds_every_structural_entry():
     left = sp.csr_matrix(np.array([[1.0, 1.0], [0.0, 2.0]]))
     right = sp.csr_matrix(np.array([[1.0], [-1.0]]))
     pattern = _structural_product(_ones(left), _ones(right))
-    assert pattern.nnz == 2
+    assert pattern[1].size == 2
     product = _product(left, right, pattern)
     assert np.array_equal(product.toarray(), (left @ right).toarray())
 
