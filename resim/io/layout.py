@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FORMAT_VERSION = "2"
+FORMAT_VERSION = "3"
+"""3: records carry the state at the start of their pressure interval (interval_*)."""
 MISSING_INTEGER = -1
 """Stored for an integer record variable that a record did not give."""
 
@@ -81,6 +82,33 @@ RECORD_VARIABLES = {
                                     "start (compressible runs; 0 otherwise)"),
     "limiting_effect": _scalar("1", "what limited the latest transport step (codes in the "
                                     "flag_values and flag_meanings attributes)", "i4"),
+    # the state at the start of the record's pressure interval, which a restart continues from
+    "interval_start_time": _scalar("s", "start of the pressure interval in force (restart)"),
+    "interval_water_saturation": _per_particle(
+        "1", "water saturation at the start of the pressure interval in force (restart)"),
+    "interval_upwind_pressure": _per_particle(
+        "Pa", "pressure whose potentials set the phase upwind directions of the interval's "
+        "update (gravity, capillarity; restart)"),
+    "interval_well_cumulative_water": _per_well(
+        "m3", "well cumulative surface water at the start of the pressure interval (restart)"),
+    "interval_well_cumulative_oil": _per_well(
+        "m3", "well cumulative surface oil at the start of the pressure interval (restart)"),
+    "interval_well_control": _per_well(
+        "1", "well control before the pressure update of the interval (restart)", "i4"),
+    "interval_water_injected": _scalar("m3", "cumulative water injected at the start of the "
+                                             "pressure interval (restart)"),
+    "interval_water_produced": _scalar("m3", "cumulative water produced at the start of the "
+                                             "pressure interval (restart)"),
+    "interval_water_released": _scalar("m3", "water released at the start of the pressure "
+                                             "interval (restart)"),
+    "interval_cumulative_oil": _scalar("m3", "cumulative oil at the start of the pressure "
+                                             "interval (restart)"),
+    "interval_time_steps": _scalar("1", "time steps at the start of the pressure interval "
+                                        "(restart)", "i8"),
+    "interval_pressure_solves": _scalar("1", "pressure solves at the start of the pressure "
+                                             "interval (restart)", "i8"),
+    "interval_nonlinear_iterations": _scalar("1", "nonlinear iterations at the start of the "
+                                                  "pressure interval (restart)", "i8"),
 }
 """Every variable a record may give, by name."""
 

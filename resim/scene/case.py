@@ -85,7 +85,8 @@ class Numerics:
 
     scheme: a linear scheme of resim.meshless.schemes.SCHEMES or "default"; cfl: transport
     step fraction of the stable step; saturation_change: largest |dSw| between pressure
-    updates; pressure_interval [s]: longest time between them (None = no limit);
+    updates; mobility_change: largest relative change of the total mobility at any particle
+    between them (default 0.3, None: no limit); pressure_interval [s]: longest time between them (None = no limit);
     linear_solver: a name in resim.pressure.linear_solvers.SOLVERS; min_step, max_step [s];
     transport: "local-implicit" (default: the few particles that limit the explicit step,
     next to wells, are updated implicitly) or "explicit" (all under the global CFL limit);
@@ -102,6 +103,7 @@ class Numerics:
     max_step: float | None = None
     transport: str = "local-implicit"
     transport_order: int = 1
+    mobility_change: float | None = 0.3
 
     def validate(self, effects, mode, where="numerics"):
         """Ranges and names, then the rules of every effect in ``effects`` (names)."""
@@ -124,6 +126,8 @@ class Numerics:
         check_range(self.cfl, f"{where}.cfl", 0.0, 1.0, lower_open=True)
         check_range(self.saturation_change, f"{where}.saturation_change", 0.0, 1.0,
                     lower_open=True)
+        if self.mobility_change is not None:
+            check_range(self.mobility_change, f"{where}.mobility_change", 0.0, lower_open=True)
         if self.pressure_interval is not None:
             check_range(self.pressure_interval, f"{where}.pressure_interval", 0.0,
                         lower_open=True)

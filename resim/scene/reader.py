@@ -224,6 +224,8 @@ def read_numerics(table, effects, where="numerics"):
         cfl=read_quantity(table, "cfl", "dimensionless", where, default=defaults.cfl),
         saturation_change=read_quantity(table, "saturation_change", "dimensionless", where,
                                         default=defaults.saturation_change),
+        mobility_change=read_quantity(table, "mobility_change", "dimensionless", where,
+                                      default=defaults.mobility_change),
         pressure_interval=read_quantity(table, "pressure_interval", "time", where, default=None),
         linear_solver=read_choice(table, "linear_solver", SOLVERS, where,
                                   default=defaults.linear_solver),

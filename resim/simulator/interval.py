@@ -35,6 +35,7 @@ class Interval:
     pressure_rate: np.ndarray | None = None   # (N,) dp/dt over a time-dependent interval [Pa/s]
     oil_injection_rate: float = 0.0  # oil entering from outside [m^3/s] (a cross-flowing
                                      # producer, a pressure face taking fluid in)
+    start_state: object = None   # the State the update was solved at (a restart's start)
 
     def pressure_at(self, time):
         """(N,) [Pa] the pressure at ``time`` [s]: p_n + (t - t_n) dp/dt in a time-dependent

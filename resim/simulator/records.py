@@ -81,7 +81,57 @@ def record(setup, state, interval):
         "step_nonlinear_iterations": state.step_nonlinear_iterations,
         "water_released": state.water_released,
         "limiting_effect": STEP_LIMIT_CODES.get(interval.limiting_effect, 0),
+        **interval_record(getattr(interval, "start_state", None) or state, setup),
     }
+
+
+def interval_record(start, setup):
+    """The ``interval_*`` record variables of the state ``start`` an interval began at."""
+    upwind = {} if start.pressure is None or not setup.effects.phase_form else \
+        {"interval_upwind_pressure": start.pressure + setup.pressure_level}
+    return {
+        **upwind,
+        "interval_start_time": start.time,
+        "interval_water_saturation": start.saturation,
+        "interval_well_cumulative_water": start.well_cumulative_water,
+        "interval_well_cumulative_oil": start.well_cumulative_oil,
+        "interval_well_control": np.asarray(start.controls, dtype=np.int32),
+        "interval_water_injected": start.water_injected,
+        "interval_water_produced": start.water_produced,
+        "interval_water_released": start.water_released,
+        "interval_cumulative_oil": start.oil_produced,
+        "interval_time_steps": start.steps,
+        "interval_pressure_solves": start.pressure_solves,
+        "interval_nonlinear_iterations": start.nonlinear_iterations,
+    }
+
+
+def interval_state_from_record(setup, values, count):
+    """The :class:`State` at the start of the last record's pressure interval (a restart of a
+    run whose pressure is not a state retraces the interval from it); the pressure, for the
+    phase form's upwind directions, is the one the interval's update took them from (None at
+    the first interval: its update iterates them)."""
+    state = initial_state(setup)
+    state.time = float(values["interval_start_time"])
+    state.saturation = np.asarray(values["interval_water_saturation"], dtype=float).copy()
+    state.well_cumulative_water = np.asarray(values["interval_well_cumulative_water"],
+                                             dtype=float).copy()
+    state.well_cumulative_oil = np.asarray(values["interval_well_cumulative_oil"],
+                                           dtype=float).copy()
+    state.controls = np.asarray(values["interval_well_control"], dtype=np.int64).ravel().copy()
+    state.water_injected = float(values["interval_water_injected"])
+    state.water_produced = float(values["interval_water_produced"])
+    state.water_released = float(values["interval_water_released"])
+    state.oil_produced = float(values["interval_cumulative_oil"])
+    state.steps = int(values["interval_time_steps"])
+    state.pressure_solves = int(values["interval_pressure_solves"])
+    state.nonlinear_iterations = int(values["interval_nonlinear_iterations"])
+    state.conservation_error = _finite_or_zero(values.get("conservation_error"))
+    upwind = np.asarray(values.get("interval_upwind_pressure", np.nan), dtype=float)
+    if setup.effects.phase_form and np.all(np.isfinite(upwind)):
+        state.pressure = upwind - setup.pressure_level
+    state.reports = count
+    return state
 
 
 def wells_at_record_time(setup, state):

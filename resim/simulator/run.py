@@ -28,8 +28,8 @@ import numpy as np
 
 from ..constants import SECONDS_PER_DAY
 from ..io.guard import OutputError, OutputLock, check_output_path
-from ..io.netcdf import (STATUS_COMPLETE, TimeSeriesWriter, describe, open_results,
-                         read_last_state, set_attributes)
+from ..io.netcdf import (FORMAT_VERSION, STATUS_COMPLETE, TimeSeriesWriter, describe,
+                         open_results, read_last_state, set_attributes)
 from ..pressure.threads import limited_blas
 from ..scene.case import Case
 from ..scene.reader import load_case
@@ -38,7 +38,8 @@ from .fingerprint import differences, encode, run_fingerprint
 from .interrupts import RunInterrupted, stop_requests
 from .pressure_mode import run_pressure_only
 from .pressure_update import check_pressure_datum
-from .records import (global_attributes, record, state_from_record, static_arrays,
+from .records import (global_attributes, interval_state_from_record, record,
+                      state_from_record, static_arrays,
                       variable_attributes)
 from .schedule import pvi
 from .setup import build_setup
@@ -94,8 +95,9 @@ def _run_to_file(case, path, restart, overwrite, progress):
     setup = build_setup(case)
     fingerprint = run_fingerprint(case, setup)
     with OutputLock(path, case.name):
+        written = None
         if restart:
-            state, writer = _restart(setup, path, fingerprint)
+            state, writer, written = _restart(setup, path, fingerprint)
             if writer is None:
                 return _finished_summary(setup, state, started)
         else:
@@ -108,7 +110,7 @@ def _run_to_file(case, path, restart, overwrite, progress):
                                       variable_attrs=variable_attributes())
         timers = stepper.Timers()
         recorder = _Recorder(setup, writer, timers)
-        state = _advance(setup, state, recorder, timers, progress, path)
+        state = _advance(setup, state, recorder, timers, progress, path, written)
         writer.close()
         set_attributes(path, run_status=STATUS_COMPLETE)
     summary = RunSummary(state.steps, state.pressure_solves, state.reports, timers.pressure,
@@ -122,9 +124,10 @@ def _run_to_file(case, path, restart, overwrite, progress):
     return summary
 
 
-def _advance(setup, state, recorder, timers, progress, path):
-    """Run from ``state`` to the end under the stop requests; the file's status says how it
-    ended when it does not end complete."""
+def _advance(setup, state, recorder, timers, progress, path, written=None):
+    """Run from ``state`` to the end under the stop requests (a restart: from the start of
+    the interval of its last record, written at ``written`` [s]); the file's status says how
+    it ended when it does not end complete."""
     writer = recorder.writer
     try:
         with stop_requests() as stops:
@@ -136,7 +139,8 @@ def _advance(setup, state, recorder, timers, progress, path):
             bar = _progress_bar(setup, state) if progress else None
             try:
                 return stepper.run_intervals(setup, state, recorder, timers, stops=stops,
-                                             progress=None if bar is None else bar.update_to)
+                                             progress=None if bar is None else bar.update_to,
+                                             written=written)
             finally:
                 if bar is not None:
                     bar.close()
@@ -190,8 +194,10 @@ def _check_replace(path, fingerprint, overwrite):
 
 
 def _restart(setup, path, fingerprint):
-    """(state, writer) to continue the run in ``path``; writer None if it is finished and
-    the schedule is unchanged. RestartError with the reason when it cannot continue."""
+    """(state, writer, time of the last record [s] or None) to continue the run in ``path``:
+    the state of its last record, or (a run whose pressure is not a state) the state its
+    interval started at; writer None if it is finished and the schedule is unchanged.
+    RestartError with the reason when it cannot continue."""
     try:
         info = describe(path)
     except FileNotFoundError:
@@ -199,6 +205,11 @@ def _restart(setup, path, fingerprint):
                            "to start") from None
     except (OutputError, ValueError, OSError) as error:
         raise RestartError(f"restart: {error}") from None
+    if info.version != FORMAT_VERSION:
+        raise RestartError(f"restart: {path} was written in resim output version "
+                           f"{info.version}; this resim continues version {FORMAT_VERSION} "
+                           "files only (their records carry the state their pressure interval "
+                           "started at); run again without --restart")
     if info.fingerprint is None:
         raise RestartError(f"restart: {path} has no run fingerprint (written by resim before "
                            "output version 2, or not by resim run), so it cannot be checked "
@@ -217,6 +228,7 @@ def _restart(setup, path, fingerprint):
         log.info("restart: %s changed since %s was written; continuing with the new values",
                  " and ".join(free), path)
     time, values, count = _last_state(path)
+    written = None
     if count == 0:
         state = initial_state(setup)
     else:
@@ -226,9 +238,12 @@ def _restart(setup, path, fingerprint):
             # finished: complete, or killed between its last record and its status
             if info.status != STATUS_COMPLETE:
                 set_attributes(path, run_status=STATUS_COMPLETE)
-            return state, None
+            return state, None, None
+        if not setup.effects.time_dependent:
+            state, written = interval_state_from_record(setup, values, count), time
+            _check_record_state(setup, state, path, count)
     set_attributes(path, run_status="running", run_fingerprint=encode(fingerprint))
-    return state, TimeSeriesWriter.reopen(path)
+    return state, TimeSeriesWriter.reopen(path), written
 
 
 def _at_end(setup, state):

@@ -27,18 +27,21 @@ def pvi(setup, state):
     return state.water_injected / setup.total_pore_volume
 
 
-def next_target(setup, state, injection_rate):
+def next_target(setup, state, injection_rate, after=None):
     """(time of the next report or of the end [s], True if it is the end).
 
-    injection_rate: the water entering from outside now [m^3/s] (converts PVI to time).
+    injection_rate: the water entering from outside now [m^3/s] (converts PVI to time);
+    after: the reports up to this time [s] are written (default: the state's time).
     """
     schedule = setup.case.schedule
+    after = state.time if after is None else max(after, state.time)
     candidates = []
     if schedule.report_every:
-        candidates.append((next_report_time(state.time, schedule.report_every), False))
+        candidates.append((next_report_time(after, schedule.report_every), False))
     if schedule.report_every_pvi and injection_rate > 0:
         current = pvi(setup, state)
-        k = np.floor(current / schedule.report_every_pvi + REPORT_TOLERANCE) + 1
+        written = current + (after - state.time) * injection_rate / setup.total_pore_volume
+        k = np.floor(written / schedule.report_every_pvi + REPORT_TOLERANCE) + 1
         candidates.append((state.time + (k * schedule.report_every_pvi - current) *
                            setup.total_pore_volume / injection_rate, False))
     if schedule.end:

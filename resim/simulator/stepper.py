@@ -3,11 +3,21 @@
 One *interval* starts with a pressure update at the current saturation
 (:mod:`resim.simulator.pressure_update`), fixes the fluxes and the transport
 (:mod:`resim.simulator.interval`) and then advances the saturation by explicit sub-steps
-under the step limit of every active effect, until the next report time, the end, the
-pressure interval (a time-dependent step's end), or a saturation change above the
-threshold. Report times (in time or in PVI, :mod:`resim.simulator.schedule`) are hit
-exactly, and the pressure is always updated at a report time, so a run restarted from its
-output continues exactly like the continuous run.
+under the step limit of every active effect, until the total mobility has changed by more
+than ``numerics.mobility_change`` (relative, at any particle) or the saturation by more than
+``numerics.saturation_change`` since the update, or ``numerics.pressure_interval`` has passed.
+
+Reports force nothing: a report (or the end) that falls inside a sub-step is taken by a
+second, shorter step from the same state to the report time with the same fluxes; the run
+itself goes on with the full step. The saturations, cumulative volumes and well rates of a
+run are therefore independent of its report cadence (to round-off). Every record carries the
+state at the start of its interval, from which a restart re-solves the interval's pressure
+and retraces its steps, so a restarted run continues like the continuous one (to the
+pressure solve's tolerance).
+
+A time-dependent (compressible) run is the exception: its pressure is a state advanced by
+backward-Euler steps that end at report times, and its transport lands on them
+(:func:`advance_to`); it restarts from the record itself.
 
 A failed sub-step (non-finite or out-of-bounds saturation) is retried with half the step
 and logged with the limiting particle; a failed pressure update sends the run back to the
@@ -48,8 +58,10 @@ def pressure_interval(setup, state, consistent=False):
     """Update the pressure at the state and return the next :class:`Interval`; writes the
     update's work counters, the controls it settled on and (when the pressure is not a
     time-dependent state) the pressure into ``state``."""
+    start_state = state.copy()
     update = update_pressure(setup, state, consistent)
     interval = build_interval(setup, state, update)
+    interval.start_state = start_state
     state.pressure_solves += update.solves
     state.nonlinear_iterations += update.nonlinear_iterations
     state.step_nonlinear_iterations = update.step_nonlinear_iterations
@@ -60,15 +72,20 @@ def pressure_interval(setup, state, consistent=False):
     return interval
 
 
-def run_intervals(setup, state, on_report, timers, progress=None, stops=NEVER):
-    """Run from ``state`` to the end, calling ``on_report(state, interval)`` at each report.
+def run_intervals(setup, state, on_report, timers, progress=None, stops=NEVER, written=None):
+    """Run from ``state`` to the end, calling ``on_report(state, interval)`` at each report;
+    returns the state at the end.
 
     stops: :class:`resim.simulator.interrupts.StopRequests`, checked after every sub-step and
     pressure update; the :class:`RunInterrupted` it raises carries the ``state`` reached and
     its ``interval`` (the pressure there, for a time-dependent run, at the state's time).
+    written: a restart's time of its last record [s]: ``state`` is the start of that
+    record's interval, retraced without writing the reports up to it.
     """
     try:
-        return _run_intervals(setup, state, on_report, timers, progress, stops)
+        if setup.effects.time_dependent:
+            return _run_intervals(setup, state, on_report, timers, progress, stops)
+        return _run_free(setup, state, on_report, timers, progress, stops, written)
     except RunInterrupted as stop:
         stop.state, stop.interval = stop.reached
         if stop.interval is not None and stop.interval.pressure_rate is not None:
@@ -118,6 +135,154 @@ def _run_intervals(setup, state, on_report, timers, progress, stops):
             if is_end:
                 return state
         _check_stop(stops, state, interval)
+
+
+def _run_free(setup, state, on_report, timers, progress, stops, written):
+    """The loop of the module docstring whose steps no report shortens."""
+    restart = written is not None
+    interval = _timed_interval(setup, state, timers, consistent=not restart)
+    if state.reports == 0 and not restart:
+        _report(state, interval, on_report)
+    written = state.time if written is None else written
+    while True:
+        saved = state.copy()
+        limit = np.inf
+        while True:
+            start, output = clock.perf_counter(), timers.output
+            final, written = _advance_free(setup, state, interval, saved.time + limit, timers,
+                                           stops, on_report, written)
+            timers.transport += clock.perf_counter() - start - (timers.output - output)
+            if final is not None:
+                return final
+            try:
+                interval = _timed_interval(setup, state, timers)
+                break
+            except SimulationError:
+                raise
+            except (LinearSolverError, FloatingPointError, RuntimeError) as error:
+                limit = _retry_length(setup, state, saved, timers, error)
+                state = state.retried_from(saved)
+        if progress is not None:
+            progress(state, interval)
+        _check_stop(stops, state, interval)
+
+
+def _timed_interval(setup, state, timers, consistent=False):
+    start = clock.perf_counter()
+    interval = pressure_interval(setup, state, consistent)
+    timers.pressure += clock.perf_counter() - start
+    return interval
+
+
+def _retry_length(setup, state, saved, timers, error):
+    limit = 0.5 * (state.time - saved.time)
+    timers.failures.append((state.time, limit, -1))
+    log.warning("pressure update at t = %.6g s failed (%s); retrying the interval with %.4g s",
+                state.time, error, limit)
+    if limit < setup.case.numerics.min_step:
+        raise SimulationError(f"pressure update failed at t = {state.time:.6g} s: {error}") \
+            from error
+    return limit
+
+
+def _advance_free(setup, state, interval, until, timers, stops, on_report, written):
+    """Sub-steps from ``state`` until a pressure update is due or ``until`` [s]; a report
+    inside a step is taken by a shorter step from a copy. Returns (the state at the end, or
+    None; the time of the last record written [s])."""
+    numerics = setup.case.numerics
+    max_step = numerics.max_step or np.inf
+    start_mobility = setup.mobility.total(interval.start_saturation)
+    while True:
+        target, is_end = next_target(setup, state, interval.injection_rate, after=written)
+        mobilities = setup.mobility.phases(state.saturation)
+        stable = _stable_step(setup, interval, state)
+        dt = min(stable, max_step, until - state.time)
+        if state.time + dt >= target:
+            side = _landed(setup, state, interval, target, stable, mobilities, timers)
+            _report(side, interval, on_report)
+            state.reports, written = side.reports, target
+            if is_end:
+                return side, written
+        take_step(setup, state, interval, dt, stable, mobilities, timers, stops)
+        if _update_due(setup, interval, state, start_mobility) or state.time >= until:
+            return None, written
+
+
+def _landed(setup, state, interval, target, stable, mobilities, timers):
+    """A copy of ``state`` advanced to the report time ``target`` [s] (the run's own state
+    is not moved)."""
+    side = state.copy()
+    while side.time < target:
+        if take_step(setup, side, interval, target - side.time, stable, mobilities, timers,
+                     landing=True):
+            side.time = target
+        mobilities = setup.mobility.phases(side.saturation)
+        stable = _stable_step(setup, interval, side)
+    return side
+
+
+def _stable_step(setup, interval, state):
+    if setup.effects.saturation_dependent_limit:
+        stable, _, name = step_limit(setup, interval, state.saturation)
+        interval.limiting_effect = name
+        return stable
+    return interval.stable_step
+
+
+def _update_due(setup, interval, state, start_mobility):
+    """True when the interval's fluxes are stale: total mobility or saturation changed
+    beyond the tolerances since the update, or the pressure interval is over."""
+    numerics = setup.case.numerics
+    if np.abs(state.saturation - interval.start_saturation).max() > numerics.saturation_change:
+        return True
+    if numerics.mobility_change is not None:
+        total = setup.mobility.total(state.saturation)
+        if np.max(np.abs(total - start_mobility) / start_mobility) > numerics.mobility_change:
+            return True
+    return bool(numerics.pressure_interval) and \
+        state.time - interval.start_time >= numerics.pressure_interval
+
+
+def take_step(setup, state, interval, dt, stable, mobilities, timers, stops=NEVER,
+              landing=False):
+    """One transport sub-step of at most dt [s] (``stable``: the step limit there [s]) from
+    ``state`` (halved until the saturation stays finite and in bounds), written into
+    ``state``; ``landing``: a step to a report. Returns True if the whole dt was taken."""
+    numerics = setup.case.numerics
+    requested = dt
+    low, high = setup.saturation_bounds()
+    explicit_fraction = mobilities[0] / (mobilities[0] + mobilities[1])
+    while True:
+        step = interval.transport.advance(state.saturation, mobilities, explicit_fraction, dt)
+        bad = ~np.isfinite(step.saturation) | (step.saturation < low) | \
+            (step.saturation > high)
+        if not bad.any():
+            break
+        dt = _halved(setup, state, dt, bad, step.saturation, timers)
+    limited = interval.limiting_effect if dt >= stable * (1 - 1e-12) else \
+        (StepLimit.MAX_STEP if dt >= (numerics.max_step or np.inf) * (1 - 1e-12) else
+         StepLimit.REPORT if landing else StepLimit.PRESSURE_STEP)
+    state.limit_counts[limited] = state.limit_counts.get(limited, 0) + 1
+    _accumulate(setup, state, interval, step, dt)
+    state.saturation = step.saturation
+    state.time += dt
+    state.steps += 1
+    _check_stop(stops, state, interval)
+    return dt == requested
+
+
+def _halved(setup, state, dt, bad, saturation, timers):
+    particle = int(np.flatnonzero(bad)[0])
+    timers.failures.append((state.time, dt, particle))
+    log.warning("transport step %.4g s at t = %.6g s failed at particle %d (S = %.12g); "
+                "retrying with half the step", dt, state.time, particle, saturation[particle])
+    dt *= 0.5
+    if dt < setup.case.numerics.min_step:
+        raise SimulationError(
+            f"transport step fell below the minimum {setup.case.numerics.min_step:g} s at "
+            f"t = {state.time:.6g} s; limiting particle {particle} at "
+            f"{setup.cloud.points[particle].tolist()}")
+    return dt
 
 
 def _check_stop(stops, state, interval):

@@ -37,6 +37,14 @@ def record(k):
         "cumulative_water_injected": 86.4 * k, "pressure_solves": 10 * k, "time_steps": 10 * k,
         "nonlinear_iterations": 0, "step_nonlinear_iterations": k, "water_released": 0.5 * k,
         "limiting_effect": k % 4, "conservation_error": 1e-15 * k,
+        "interval_start_time": 0.5 * k * DAY, "interval_water_saturation": np.full(N_PARTICLES, 0.2),
+        "interval_upwind_pressure": np.full(N_PARTICLES, 1e7),
+        "interval_well_cumulative_water": np.array([-43.2 * k, 21.6 * k]),
+        "interval_well_cumulative_oil": np.array([0.0, 43.2 * k]),
+        "interval_well_control": np.array([0, 1]), "interval_water_injected": 43.2 * k,
+        "interval_water_produced": 1.5 * k, "interval_water_released": 0.25 * k,
+        "interval_cumulative_oil": 43.2 * k, "interval_time_steps": 5 * k,
+        "interval_pressure_solves": 5 * k, "interval_nonlinear_iterations": 0,
     }
 
 

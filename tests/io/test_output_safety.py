@@ -58,11 +58,11 @@ FILL = textwrap.dedent("""
 
 
 def test_a_full_filesystem_stops_with_a_clear_error_and_keeps_every_earlier_record(tmp_path):
-    # RLIMIT_FSIZE makes the kernel refuse writes past 4 MiB, as a full disk does (EFBIG
+    # RLIMIT_FSIZE makes the kernel refuse writes past 6 MiB, as a full disk does (EFBIG
     # instead of ENOSPC); before the guard, h5py's errors were only printed ("Exception
     # ignored") and the records after the failure were zero-filled or the file unreadable
     path = tmp_path / "full.nc"
-    done = subprocess.run([sys.executable, "-c", FILL, str(path), str(4 << 20)],
+    done = subprocess.run([sys.executable, "-c", FILL, str(path), str(6 << 20)],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 3, done.stdout + done.stderr
     assert "file size limit" in done.stdout and "intact" in done.stdout

@@ -96,7 +96,7 @@ class Breakthrough(Exception):
     pass
 
 
-def piston_breakthrough(spacing):
+def piston_breakthrough(spacing, order=1):
     """(PVI at the first report with field water cut > 1e-3, linearly interpolated PVI).
 
     Linear curves (nw = no = 1, swc = sor = 0, end points 1) and equal viscosities: the total
@@ -110,6 +110,7 @@ def piston_breakthrough(spacing):
     case.initial.water_saturation = 0.0
     case.schedule.end_pvi, case.schedule.report_every_pvi = 1.0, 0.01
     case.numerics.saturation_change = 1.0
+    case.numerics.transport_order = order
     setup = build_setup(case)
     history = []
 
@@ -127,26 +128,26 @@ def piston_breakthrough(spacing):
 
 @pytest.fixture(scope="module")
 def sweeps():
-    values = [piston_breakthrough(spacing) for spacing in SWEEP_SPACINGS]
-    fit = np.polyfit(np.sqrt(SWEEP_SPACINGS), [v[1] for v in values], 1)
+    values = {order: [piston_breakthrough(spacing, order) for spacing in SWEEP_SPACINGS]
+              for order in (1, 2)}
     print("\nquarter five-spot, M = 1, breakthrough PVI (first report / interpolated):")
-    for spacing, (report, interpolated) in zip(SWEEP_SPACINGS, values):
-        print(f"  dx {spacing:4.0f} m: {report:.2f} / {interpolated:.4f}")
-    print(f"  extrapolated to dx -> 0 (linear in sqrt(dx)): {fit[1]:.4f}; classical 0.7178")
-    return values, fit[1]
+    for order in (1, 2):
+        for spacing, (report, interpolated) in zip(SWEEP_SPACINGS, values[order]):
+            print(f"  order {order}, dx {spacing:4.0f} m: {report:.2f} / {interpolated:.4f}")
+    return values
 
 
 def test_piston_breakthrough_approaches_the_classical_sweep(sweeps):
-    values, extrapolated = sweeps
-    reports = [v[0] for v in values]
-    # measured (cell layout, 15 x 15, 30 x 30, 40 x 40): 0.33, 0.44, 0.47 (interpolated
-    # 0.3286, 0.4341, 0.4641); first-order upwinding smears the contact front (f = S is
-    # linear: nothing sharpens it), so breakthrough comes early and converges like sqrt(dx)
-    assert all(fine > coarse for coarse, fine in zip(reports, reports[1:])), reports
-    assert all(report < CLASSICAL_SWEEP for report in reports)
-    assert CLASSICAL_SWEEP - reports[-1] < 0.28
-    # measured extrapolation 0.681 (0.037 below 0.7178)
-    assert abs(extrapolated - CLASSICAL_SWEEP) < 0.08
+    first, second = ([v[1] for v in sweeps[order]] for order in (1, 2))
+    # measured (cell layout, 15 x 15, 30 x 30, 40 x 40), interpolated: order 1 0.498, 0.524,
+    # 0.540; order 2 0.604, 0.661, 0.672 (0.683 at 10 m). f = S is linear: nothing sharpens
+    # the contact front, so breakthrough comes early and upwinding converges slowly
+    for values in (first, second):
+        assert all(fine > coarse for coarse, fine in zip(values, values[1:])), values
+        assert all(value < CLASSICAL_SWEEP for value in values)
+    assert CLASSICAL_SWEEP - first[-1] < 0.2
+    assert all(b > a + 0.1 for a, b in zip(first, second))
+    assert CLASSICAL_SWEEP - second[-1] < 0.06
 
 
 # ---------------------------------------------------------------------------- symmetry
