@@ -4,23 +4,29 @@
 Scenario: cases/quarter_five_spot.toml (600 m x 600 m x 10 m, 300 mD, porosity 0.2,
 water 1 cP, oil 5 cP, Corey 2/2, swc = sor = 0.1, water injector 200 m3/day at
 (0, 0), producer at 150 bar BHP at (600, 600), to 1.0 PVI), reported every
-0.01 PVI so the breakthrough time is resolved. Every (resolution, transport)
-configuration runs in its own subprocess, after a small warm-up run (numba
-compile or cache load, solver imports) that is not counted.
+0.01 PVI so the breakthrough time is resolved. Every (resolution, transport step,
+transport order) configuration runs in its own subprocess, after a small warm-up run
+(numba compile or cache load, solver imports) that is not counted; so does every
+open-DARTS run (in the interpreter given by --darts-python).
 
-Prints, as Markdown: wall time split pressure / transport / output / total,
-transport steps, pressure solves, breakthrough PVI, water cut and recovery at
-1 PVI and the worst water balance, the differences to the open-DARTS 2.0 peer
-figures with PASS/FAIL against the targets, local-implicit against explicit
-transport side by side, open-DARTS run on this machine when it is installed,
-and (``--scaling``) the cost per particle-step from 1e4 to 1e6 particles.
+Prints, as Markdown: for each resim run the wall time split pressure / transport /
+output / total, transport steps, pressure solves, breakthrough PVI, water cut and
+recovery at 1 PVI and the worst water balance; local-implicit against explicit
+transport when both run; open-DARTS on this machine; the time ratio resim / open-DARTS
+per resolution and transport order; a work-precision table (errors against the finest
+open-DARTS run versus wall time) with the equal-error time ratio interpolated log-log;
+the targets of the issue with PASS/FAIL; and (--scaling) the cost per particle-step
+from 1e4 to 1e6 particles.
 
 Run ``python benchmarks/impes_reference.py --help`` for the options; see
-benchmarks/README.md for what the columns mean.
+benchmarks/README.md for what the columns mean. The open-DARTS worker needs only the
+standard library, numpy and open-DARTS (not resim), so this module imports nothing
+else at its top.
 """
 
 import argparse
 import csv
+import itertools
 import json
 import math
 import os
@@ -29,17 +35,17 @@ import subprocess
 import sys
 import time
 
-from resim import numba_cache
-
-numba_cache.configure()   # this script owns its process: key numba's cache by resim's sources
-
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_CASE = os.path.join(os.path.dirname(HERE), "cases", "quarter_five_spot.toml")
 
-FULL_SPACINGS = (20.0, 10.0, 5.0)
-QUICK_SPACINGS = (20.0, 10.0)
+FULL_SIDES = (30, 60, 120)           # particles (and open-DARTS cells) per side
+QUICK_SIDES = (10, 20)
+REFERENCE_SIDE = 240                 # the finest open-DARTS run: the work-precision reference
+QUICK_REPORT_EVERY_PVI = 0.05
 SCALING_SPACINGS = (6.0, 3.0, 1.5, 0.6)
 TRANSPORTS = ("local-implicit", "explicit")
+TRANSPORT_LABELS = {"local-implicit": "LI", "explicit": "EX"}
+ORDERS = (1, 2)
 REPORT_EVERY_PVI = 0.01
 END_PVI = 1.0
 BREAKTHROUGH_CUT = 1e-3
@@ -48,12 +54,19 @@ WARMUP_END_PVI = 0.05
 RESULT_MARKER = "@@RESULT@@ "
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
                     "BLIS_NUM_THREADS", "NUMBA_NUM_THREADS")
+QUANTITIES = (("breakthrough_pvi", "BT"), ("water_cut", "WC@1"), ("recovery", "RF@1"))
 
-# open-DARTS 2.0 peer figures for this scenario (fully implicit, TPFA, structured grid)
+# open-DARTS 2.0 peer figures for this scenario at 120x120 (fully implicit, TPFA,
+# structured grid), used only when open-DARTS is not run here
 PEER = {"breakthrough_pvi": 0.32, "water_cut": 0.866, "recovery": 0.586}
-PEER_SECONDS = {60 * 60: 5.5, 120 * 120: 29.4}
-ACCURACY_TOLERANCE = 0.03
-TIME_TARGET = (120 * 120, 30.0)   # (particles, max total s)
+
+# the targets of the issue, all at TARGET_SIDE x TARGET_SIDE unless said otherwise
+TARGET_SIDE = 120
+SPEED_TARGET = 3.0             # resim at least 3x faster than open-DARTS in the same run
+ACCURACY_TOLERANCE = 0.005     # |resim - open-DARTS| of BT, WC@1 and RF@1
+EQUAL_ERROR_TARGET = 0.2       # resim time / open-DARTS time at equal error (all sides)
+STARVED_CPU_FRACTION = 0.9     # a run whose CPU time is below this x its wall time was starved
+ERROR_FLOOR = 1e-5             # errors below this count as this (log-log interpolation)
 
 # scaling: PVI simulated per m^2 of spacing^2. The explicit step is set by the
 # injector particle, dt ~ phi h^2 H / (q f'_max), so end_pvi ~ h^2 keeps the number of
@@ -92,6 +105,13 @@ def breakthrough_pvi(pvi, cut, threshold=BREAKTHROUGH_CUT):
     return None
 
 
+def cut_after_breakthrough(cut, threshold=BREAKTHROUGH_CUT):
+    """The water cut at the first report above ``threshold`` (None when none is): when it is
+    far above the threshold, the front arrived within one report interval and the
+    interpolated breakthrough sits just after the report before it."""
+    return next((float(value) for value in cut if value > threshold), None)
+
+
 def value_at(pvi, values, target):
     """``values`` at PVI ``target`` (linear between reports; the last report when beyond)."""
     import numpy as np
@@ -107,6 +127,9 @@ def scenario_of(case):
 
     Porosity and permeability are read from the rock at the particles of a coarse cloud;
     the open-DARTS model takes them as uniform, so the case must be homogeneous and isotropic.
+    Viscosities are the case's fluid (``case.fluid.water.viscosity``); densities are
+    parameters of the gravity effect (``case.effects["gravity"]``), and without it the
+    peer (which always has densities) gets 1000 and 800 kg/m^3, which then move nothing.
     """
     import copy
 
@@ -122,30 +145,51 @@ def scenario_of(case):
             np.ptp(permeability[:, 1, 1] - permeability[:, 0, 0]) > 0:
         raise ValueError("the open-DARTS comparison model needs a homogeneous isotropic rock")
     geometry, relperm = case.model.geometry, case.relperm
-    gravity = case.effects.get("gravity")   # densities matter to the peer only with gravity
-    wells = [{"name": w.name, "type": w.type, "position": [float(v) for v in w.position],
-              "rate": w.rate, "bhp": w.bhp, "bhp_limit": w.bhp_limit, "radius": w.radius,
-              "skin": w.skin} for w in case.wells]
+    gravity = case.effects.get("gravity")
+    wells = [{"name": str(w.name), "type": str(w.type),
+              "position": [float(v) for v in w.position],
+              "rate": None if w.rate is None else float(w.rate),
+              "bhp": None if w.bhp is None else float(w.bhp),
+              "bhp_limit": None if w.bhp_limit is None else float(w.bhp_limit),
+              "radius": float(w.radius), "skin": float(w.skin)} for w in case.wells]
     return {
         "lower": [float(v) for v in geometry.lower], "upper": [float(v) for v in geometry.upper],
         "thickness": float(geometry.thickness),
         "permeability": float(permeability[0, 0, 0]), "porosity": float(porosity[0]),
-        "water_viscosity": case.fluid.water.viscosity, "oil_viscosity": case.fluid.oil.viscosity,
-        "water_density": gravity.water_density if gravity else 1000.0,
-        "oil_density": gravity.oil_density if gravity else 800.0,
-        "swc": relperm.swc, "sor": relperm.sor, "nw": relperm.nw, "no": relperm.no,
-        "krw_max": relperm.krw_max, "kro_max": relperm.kro_max,
-        "initial_water_saturation": case.initial.water_saturation,
-        "initial_pressure": case.initial.pressure,
-        "wells": wells, "end_pvi": case.schedule.end_pvi,
+        "water_viscosity": float(case.fluid.water.viscosity),
+        "oil_viscosity": float(case.fluid.oil.viscosity),
+        "water_density": float(gravity.water_density) if gravity else 1000.0,
+        "oil_density": float(gravity.oil_density) if gravity else 800.0,
+        "swc": float(relperm.swc), "sor": float(relperm.sor), "nw": float(relperm.nw),
+        "no": float(relperm.no), "krw_max": float(relperm.krw_max),
+        "kro_max": float(relperm.kro_max),
+        "initial_water_saturation": float(case.initial.uniform_saturation(relperm)),
+        "initial_pressure": float(case.initial.pressure),
+        "wells": wells, "end_pvi": float(case.schedule.end_pvi),
     }
+
+
+def has_transport_order(case):
+    """True if this resim's Numerics has the ``transport_order`` key (1 or 2)."""
+    return hasattr(case.numerics, "transport_order")
 
 
 # ----------------------------------------------------------------------------- resim worker
 
-def configure(case, spacing, transport, end_pvi, report_every_pvi, solver=None):
+def configure(case, spacing, transport, end_pvi, report_every_pvi, solver=None, order=None):
+    """Set the run's spacing, transport step and order, schedule (and solver) on ``case``.
+
+    ``order`` None leaves the case's transport order; 1 on a resim without the key is the
+    only transport there is; 2 there raises ValueError.
+    """
     case.particles.spacing = spacing
     case.numerics.transport = transport
+    if order is not None:
+        if has_transport_order(case):
+            case.numerics.transport_order = order
+        elif order != 1:
+            raise ValueError(f"transport order {order}: this resim has no "
+                             "numerics.transport_order (first order only)")
     case.schedule.end, case.schedule.report_every = None, None
     case.schedule.end_pvi = end_pvi
     case.schedule.report_every_pvi = report_every_pvi
@@ -154,22 +198,24 @@ def configure(case, spacing, transport, end_pvi, report_every_pvi, solver=None):
     return case
 
 
-def warm_up(case_path, transport):
+def warm_up(case_path, transport, order=None):
     """Tiny runs (direct and AMG pressure solves) so numba kernels and pyamg are loaded."""
     import resim
 
     for solver in ("auto", "gmres-amg"):
         case = configure(resim.load_case(case_path), WARMUP_SPACING, transport, WARMUP_END_PVI,
-                         WARMUP_END_PVI / 2, solver)
+                         WARMUP_END_PVI / 2, solver, order)
         resim.run(case, return_summary=True)
 
 
-def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi, well_radius=None):
+def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi, well_radius=None,
+              order=None):
     import numpy as np
 
     import resim
 
-    case = configure(resim.load_case(case_path), spacing, transport, end_pvi, report_every_pvi)
+    case = configure(resim.load_case(case_path), spacing, transport, end_pvi, report_every_pvi,
+                     order=order)
     if well_radius is not None:
         for well in case.wells:
             well.radius = well_radius
@@ -186,7 +232,8 @@ def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi, well_rad
     other = summary.total_seconds - summary.pressure_seconds - summary.transport_seconds \
         - summary.output_seconds
     return {
-        "spacing_m": spacing, "transport": transport, "particles": n,
+        "spacing_m": spacing, "transport": transport,
+        "order": getattr(case.numerics, "transport_order", 1), "particles": n,
         "n_side": int(round(math.sqrt(n))),
         "pressure_s": summary.pressure_seconds, "transport_s": summary.transport_seconds,
         "output_s": summary.output_seconds, "setup_s": other, "total_s": summary.total_seconds,
@@ -195,6 +242,7 @@ def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi, well_rad
         "reports": summary.reports, "retried": summary.failures,
         "end_pvi": float(pvi[-1]),
         "breakthrough_pvi": breakthrough_pvi(pvi, cut),
+        "cut_after_breakthrough": cut_after_breakthrough(cut),
         "water_cut": value_at(pvi, cut, END_PVI),
         "recovery": value_at(pvi, recovery, END_PVI),
         "max_balance": max(summary.max_balance_relative, float(balance.max())),
@@ -204,15 +252,15 @@ def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi, well_rad
 
 def worker_resim(args):
     start = time.perf_counter()
-    warm_up(args.case, args.transport_one)
+    warm_up(args.case, args.transport_one, args.order)
     warm = time.perf_counter() - start
     if args.worker == "scaling":
         end = SCALING_PVI_PER_M2 * args.spacing ** 2 if args.end_pvi is None else args.end_pvi
         result = run_resim(args.case, args.spacing, args.transport_one, end, end / SCALING_REPORTS,
-                           well_radius=SCALING_WELL_RADIUS)
+                           well_radius=SCALING_WELL_RADIUS, order=args.order)
     else:
         result = run_resim(args.case, args.spacing, args.transport_one, END_PVI,
-                           args.report_every_pvi)
+                           args.report_every_pvi, order=args.order)
     result["warmup_s"] = warm
     result["peak_mb"] = peak_rss_mb()
     print(RESULT_MARKER + json.dumps(result), flush=True)
@@ -410,22 +458,26 @@ def run_darts(scenario, spacing, report_every_pvi, end_pvi):
             "wasted_steps": int(stats.n_timesteps_wasted), "newton": int(stats.n_newton_total),
             "linear": int(stats.n_linear_total),
             "breakthrough_pvi": breakthrough_pvi(pvi, cut),
+            "cut_after_breakthrough": cut_after_breakthrough(cut),
             "water_cut": value_at(pvi, cut, END_PVI), "recovery": value_at(pvi, recovery, END_PVI),
             "end_pvi": pvi[-1]}
 
 
+
+
 # ----------------------------------------------------------------------------- driver
 
-def spawn(args, kind, spacing, transport=None, extra=(), python=None):
+def spawn(args, kind, spacing, transport=None, extra=(), python=None, order=None):
     command = [python or sys.executable, os.path.abspath(__file__), "--worker", kind,
                "--spacing", repr(spacing), "--case", args.case,
                "--report-every-pvi", repr(args.report_every_pvi), *extra]
     if transport:
         command += ["--transport-one", transport]
+    if order is not None:
+        command += ["--order", str(order)]
     environment = dict(os.environ)
     if args.blas_threads > 0:
         environment.update({name: str(args.blas_threads) for name in THREAD_VARIABLES})
-    environment["PYTHONPATH"] = HERE + os.pathsep + environment.get("PYTHONPATH", "")
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=args.timeout,
                               env=environment)
@@ -452,63 +504,121 @@ def markdown(headers, rows):
     return "\n".join(lines)
 
 
-def grid_label(r):
-    return f"{r['n_side']}x{r['n_side']}"
+def grid_label(side):
+    return f"{side}x{side}"
 
 
 def pass_fail(ok):
     return "PASS" if ok else "FAIL"
 
 
-def accuracy_checks(r):
-    """(PASS/FAIL text, all passed) of one run against the peer figures."""
-    parts, passed = [], True
-    for key, label in (("breakthrough_pvi", "BT"), ("water_cut", "WC"), ("recovery", "RF")):
-        value = r.get(key)
-        ok = value is not None and abs(value - PEER[key]) <= ACCURACY_TOLERANCE
-        passed &= ok
-        parts.append(f"{label} {pass_fail(ok)}")
-    return " ".join(parts), passed
+def configuration_label(r):
+    """'order 1 LI': the transport order and step of a resim run."""
+    return f"order {r['order']} {TRANSPORT_LABELS[r['transport']]}"
 
+
+def ok_runs(runs):
+    return [r for r in runs if "failed" not in r and "unavailable" not in r]
+
+
+# ----------------------------------------------------------------------------- work-precision
+
+def pareto_front(points):
+    """The work-precision curve of ``points`` [(seconds, error)]: sorted by time, each point
+    kept only if it is more accurate than every faster one (errors floored at ERROR_FLOOR)."""
+    front = []
+    for seconds, error in sorted((s, max(e, ERROR_FLOOR)) for s, e in points if e is not None):
+        if not front or error < front[-1][1]:
+            front.append((seconds, error))
+    return front
+
+
+def seconds_at_error(front, error):
+    """(seconds, bound) a solver with work-precision ``front`` needs for ``error``.
+
+    Log-log linear between the two points of the front that bracket ``error``; ("<=", the
+    fastest run's time) when even the fastest run is that accurate; (None, "not reached")
+    when no run is.
+    """
+    error = max(error, ERROR_FLOOR)
+    if not front or error < front[-1][1]:
+        return None, "not reached"
+    if error >= front[0][1]:
+        return front[0][0], "<=" if error > front[0][1] else "="
+    for (s0, e0), (s1, e1) in itertools.pairwise(front):
+        if e1 <= error <= e0:
+            w = math.log(error / e0) / math.log(e1 / e0)
+            return math.exp(math.log(s0) + w * math.log(s1 / s0)), "="
+    return None, "not reached"   # unreachable: the front is strictly decreasing
+
+
+def errors_against(runs, reference):
+    """Each run's |BT - ref|, |WC@1 - ref|, |RF@1 - ref| (None where a value is missing)."""
+    for r in runs:
+        for key, _ in QUANTITIES:
+            value, ref = r.get(key), reference.get(key)
+            r[f"{key}_error"] = None if value is None or ref is None else abs(value - ref)
+    return runs
+
+
+def equal_error_rows(resim_runs, peer_runs):
+    """At the error of every peer run (the reference excluded), the time resim needs for it
+    (its own work-precision curve, log-log), the peer's, and the ratio resim / peer.
+
+    Returns dicts: quantity, peer n_side, error, resim_s, bound, peer_s, ratio.
+    """
+    rows = []
+    for key, label in QUANTITIES:
+        resim_front = pareto_front((r["total_s"], r[f"{key}_error"]) for r in resim_runs)
+        peer_front = pareto_front((d["total_s"], d[f"{key}_error"]) for d in peer_runs)
+        for d in peer_runs:
+            error = d[f"{key}_error"]
+            if error is None:
+                continue
+            peer_s, _ = seconds_at_error(peer_front, error)
+            resim_s, bound = seconds_at_error(resim_front, error)
+            rows.append({"quantity": label, "peer_side": d["n_side"], "error": error,
+                         "resim_s": resim_s, "bound": bound, "peer_s": peer_s,
+                         "ratio": None if resim_s is None else resim_s / peer_s})
+    return rows
+
+
+# ----------------------------------------------------------------------------- tables
 
 def reference_table(results):
-    headers = ["transport", "grid", "particles", "pressure s", "transport s", "output s",
-               "setup s", "total s", "cpu s", "steps", "p solves", "BT PVI", "WC@1", "RF@1",
-               "max|bal|", "dBT", "dWC", "dRF", "vs peer (±0.03)"]
+    headers = ["order", "transport", "grid", "particles", "pressure s", "transport s",
+               "output s", "setup s", "total s", "cpu s", "steps", "p solves", "BT PVI",
+               "WC@1", "RF@1", "max|bal|"]
     rows = []
     for r in results:
-        if "failed" in r:
-            rows.append([r["transport"], f"{r['spacing_m']:g} m", "-"] + ["-"] * 15
-                        + [r["failed"][:60]])
+        if "failed" in r or "unavailable" in r:
+            rows.append([str(r["order"]), r["transport"], grid_label(r["n_side"])]
+                        + ["-"] * 12 + [(r.get("failed") or r["unavailable"])[:70]])
             continue
-        bt = r["breakthrough_pvi"]
-        rows.append([r["transport"], grid_label(r), f"{r['particles']:,}",
-                     fmt(r["pressure_s"], ".2f"), fmt(r["transport_s"], ".2f"),
-                     fmt(r["output_s"], ".2f"), fmt(r["setup_s"], ".2f"), fmt(r["total_s"], ".2f"),
-                     fmt(r["cpu_s"], ".2f"), str(r["steps"]), str(r["pressure_solves"]),
-                     fmt(bt, ".3f"), fmt(r["water_cut"], ".3f"), fmt(r["recovery"], ".3f"),
-                     fmt(r["max_balance"], ".1e"),
-                     fmt(None if bt is None else bt - PEER["breakthrough_pvi"], ".3f", True),
-                     fmt(r["water_cut"] - PEER["water_cut"], ".3f", True),
-                     fmt(r["recovery"] - PEER["recovery"], ".3f", True),
-                     accuracy_checks(r)[0]])
+        rows.append([str(r["order"]), r["transport"], grid_label(r["n_side"]),
+                     f"{r['particles']:,}", fmt(r["pressure_s"], ".2f"),
+                     fmt(r["transport_s"], ".2f"), fmt(r["output_s"], ".2f"),
+                     fmt(r["setup_s"], ".2f"), fmt(r["total_s"], ".2f"), fmt(r["cpu_s"], ".2f"),
+                     str(r["steps"]), str(r["pressure_solves"]), fmt(r["breakthrough_pvi"], ".4f"),
+                     fmt(r["water_cut"], ".4f"), fmt(r["recovery"], ".4f"),
+                     fmt(r["max_balance"], ".1e")])
     return markdown(headers, rows)
 
 
 def comparison_table(results):
-    """local-implicit against explicit at the same resolution."""
-    by_key = {(r["transport"], r["spacing_m"]): r for r in results if "failed" not in r}
-    headers = ["grid", "particles", "LI total s", "EX total s", "speed-up EX/LI",
-               "LI steps", "EX steps", "LI p solves", "EX p solves",
-               "BT LI-EX", "WC LI-EX", "RF LI-EX"]
+    """local-implicit against explicit at the same resolution and order."""
+    by_key = {(r["transport"], r["order"], r["n_side"]): r for r in ok_runs(results)}
+    headers = ["order", "grid", "LI total s", "EX total s", "speed-up EX/LI", "LI steps",
+               "EX steps", "LI p solves", "EX p solves", "BT LI-EX", "WC LI-EX", "RF LI-EX"]
     rows = []
-    for spacing in sorted({r["spacing_m"] for r in results}, reverse=True):
-        li, ex = by_key.get(("local-implicit", spacing)), by_key.get(("explicit", spacing))
+    for order, side in sorted({(r["order"], r["n_side"]) for r in results}):
+        li = by_key.get(("local-implicit", order, side))
+        ex = by_key.get(("explicit", order, side))
         if li is None or ex is None:
             continue
         dbt = None if li["breakthrough_pvi"] is None or ex["breakthrough_pvi"] is None else \
             li["breakthrough_pvi"] - ex["breakthrough_pvi"]
-        rows.append([grid_label(li), f"{li['particles']:,}", fmt(li["total_s"], ".2f"),
+        rows.append([str(order), grid_label(side), fmt(li["total_s"], ".2f"),
                      fmt(ex["total_s"], ".2f"), fmt(ex["total_s"] / li["total_s"], ".2f"),
                      str(li["steps"]), str(ex["steps"]), str(li["pressure_solves"]),
                      str(ex["pressure_solves"]), fmt(dbt, ".4f", True),
@@ -517,48 +627,140 @@ def comparison_table(results):
     return markdown(headers, rows) if rows else None
 
 
-def target_lines(results):
-    lines = []
-    particles, limit = TIME_TARGET
-    for r in results:
-        if "failed" in r:
-            continue
-        peer = PEER_SECONDS.get(r["particles"])
-        text, _ = accuracy_checks(r)
-        line = f"  {r['transport']:>14} {grid_label(r):>8}: accuracy {text}"
-        if peer is not None:
-            line += f"; total {r['total_s']:.2f} s vs peer {peer:g} s (ratio {r['total_s'] / peer:.2f})"
-        if r["particles"] == particles:
-            line += f"; total <= {limit:g} s: {pass_fail(r['total_s'] <= limit)}"
-        lines.append(line)
-    return lines
-
-
-def darts_table(darts_results, resim_results):
-    li = {r["spacing_m"]: r for r in resim_results
-          if "failed" not in r and r["transport"] == "local-implicit"}
-    headers = ["grid", "cells", "DARTS total s", "DARTS cpu s", "resim LI total s",
-               "DARTS steps", "newton its", "linear its",
-               "BT PVI", "WC@1", "RF@1", "resim(LI)/DARTS time", "BT resim-DARTS",
-               "WC resim-DARTS", "RF resim-DARTS"]
+def darts_table(darts_results):
+    headers = ["grid", "cells", "total s", "init s", "cpu s", "steps", "wasted", "newton its",
+               "linear its", "BT PVI", "WC@1", "RF@1"]
     rows = []
     for d in darts_results:
         if "failed" in d:
-            rows.append([f"{d['spacing_m']:g} m"] + ["-"] * 13 + [d["failed"][:60]])
+            rows.append([grid_label(d["n_side"])] + ["-"] * 10 + [d["failed"][:70]])
             continue
-        r = li.get(d["spacing_m"])
-        rows.append([f"{d['n_side']}x{d['n_side']}", f"{d['cells']:,}", fmt(d["total_s"], ".2f"),
-                     fmt(d["cpu_s"], ".2f"), fmt(None if r is None else r["total_s"], ".2f"),
-                     str(d["steps"]), str(d.get("newton", "-")), str(d.get("linear", "-")),
-                     fmt(d["breakthrough_pvi"], ".3f"), fmt(d["water_cut"], ".3f"),
-                     fmt(d["recovery"], ".3f"),
-                     fmt(None if r is None else r["total_s"] / d["total_s"], ".2f"),
-                     fmt(None if r is None or r["breakthrough_pvi"] is None
-                         or d["breakthrough_pvi"] is None
-                         else r["breakthrough_pvi"] - d["breakthrough_pvi"], ".3f", True),
-                     fmt(None if r is None else r["water_cut"] - d["water_cut"], ".3f", True),
-                     fmt(None if r is None else r["recovery"] - d["recovery"], ".3f", True)])
+        rows.append([grid_label(d["n_side"]), f"{d['cells']:,}", fmt(d["total_s"], ".2f"),
+                     fmt(d["init_s"], ".2f"), fmt(d["cpu_s"], ".2f"), str(d["steps"]),
+                     str(d["wasted_steps"]), str(d["newton"]), str(d["linear"]),
+                     fmt(d["breakthrough_pvi"], ".4f"), fmt(d["water_cut"], ".4f"),
+                     fmt(d["recovery"], ".4f")])
     return markdown(headers, rows)
+
+
+def ratio_table(results, darts_results):
+    """Per resolution: the open-DARTS time and, per resim configuration, its time, the ratio
+    resim / open-DARTS and the differences resim - open-DARTS at the same resolution."""
+    peers = {d["n_side"]: d for d in ok_runs(darts_results)}
+    configurations = list(dict.fromkeys((r["order"], r["transport"]) for r in results))
+    by_key = {(r["order"], r["transport"], r["n_side"]): r for r in results}
+    headers = ["grid", "open-DARTS s"]
+    for order, transport in configurations:
+        label = f"order {order} {TRANSPORT_LABELS[transport]}"
+        headers += [f"{label} s", f"{label}/DARTS", f"{label}/DARTS cpu", f"{label} dBT",
+                    f"{label} dWC", f"{label} dRF"]
+    rows = []
+    for side in sorted({r["n_side"] for r in results}):
+        d = peers.get(side)
+        row = [grid_label(side), "-" if d is None else fmt(d["total_s"], ".2f")]
+        for order, transport in configurations:
+            r = by_key.get((order, transport, side))
+            if r is None or "failed" in r or "unavailable" in r:
+                row += ["unavailable" if r is not None and "unavailable" in r else "failed"] \
+                    + ["-"] * 5
+                continue
+            row += [fmt(r["total_s"], ".2f"),
+                    "-" if d is None else fmt(r["total_s"] / d["total_s"], ".3f"),
+                    "-" if d is None else fmt(r["cpu_s"] / d["cpu_s"], ".3f")]
+            for key, _ in QUANTITIES:
+                row.append("-" if d is None or r[key] is None or d[key] is None
+                           else fmt(r[key] - d[key], ".4f", True))
+        rows.append(row)
+    return markdown(headers, rows)
+
+
+def work_precision_table(reference, resim_runs, darts_runs):
+    """Wall time and the errors against the ``reference`` run, every solver and resolution."""
+    headers = ["solver", "grid", "wall s", "BT PVI", "WC@1", "RF@1", "|BT err|", "|WC@1 err|",
+               "|RF@1 err|"]
+    rows = []
+    for label, runs in (("open-DARTS", darts_runs),) + tuple(resim_runs.items()):
+        for r in runs:
+            is_reference = r is reference
+            rows.append([label, grid_label(r["n_side"]), fmt(r["total_s"], ".2f"),
+                         fmt(r["breakthrough_pvi"], ".4f"), fmt(r["water_cut"], ".4f"),
+                         fmt(r["recovery"], ".4f")]
+                        + ["reference" if is_reference else fmt(r[f"{key}_error"], ".1e")
+                           for key, _ in QUANTITIES])
+    return markdown(headers, rows)
+
+
+def equal_error_verdict(entry):
+    """PASS when the ratio (or an upper bound of it) is within the target, else FAIL and why."""
+    if entry["ratio"] is None:
+        return "FAIL (no resim run that accurate)"
+    if entry["ratio"] <= EQUAL_ERROR_TARGET:
+        return "PASS"
+    return "FAIL (upper bound only)" if entry["bound"] == "<=" else "FAIL"
+
+
+def equal_error_table(rows_by_configuration):
+    headers = ["resim", "quantity", "at the error of open-DARTS", "error", "resim s",
+               "open-DARTS s", "resim/DARTS", f"<= {EQUAL_ERROR_TARGET:g}"]
+    rows = []
+    for label, entries in rows_by_configuration.items():
+        for e in entries:
+            prefix = "<= " if e["bound"] == "<=" else ""
+            rows.append([label, e["quantity"], grid_label(e["peer_side"]), fmt(e["error"], ".1e"),
+                         "-" if e["resim_s"] is None else prefix + fmt(e["resim_s"], ".2f"),
+                         fmt(e["peer_s"], ".2f"),
+                         "-" if e["ratio"] is None else prefix + fmt(e["ratio"], ".3f"),
+                         equal_error_verdict(e)])
+    return markdown(headers, rows)
+
+
+def target_lines(results, darts_results, equal_error):
+    """PASS/FAIL of the issue's three targets, per resim configuration."""
+    peer = next((d for d in ok_runs(darts_results) if d["n_side"] == TARGET_SIDE), None)
+    lines = []
+    for r in results:
+        if r["n_side"] != TARGET_SIDE:
+            continue
+        label = f"{configuration_label(r)} {grid_label(TARGET_SIDE)}"
+        if "failed" in r or "unavailable" in r:
+            lines.append(f"  {label}: not measured ({(r.get('failed') or r['unavailable'])[:80]})")
+            continue
+        if peer is None:
+            lines.append(f"  {label}: speed >= {SPEED_TARGET:g}x open-DARTS: not measured "
+                         "(no open-DARTS run at this size)")
+        else:
+            ratio = r["total_s"] / peer["total_s"]
+            starved = [name for name, run in (("resim", r), ("open-DARTS", peer))
+                       if run["cpu_s"] < STARVED_CPU_FRACTION * run["total_s"]]
+            note = f"; {' and '.join(starved)} got less than {STARVED_CPU_FRACTION:.0%} of a " \
+                "core (other load): read the CPU ratio" if starved else ""
+            lines.append(f"  {label}: {r['total_s']:.2f} s vs open-DARTS {peer['total_s']:.2f} s, "
+                         f"resim/DARTS {ratio:.3f} (speed-up {1 / ratio:.2f}x; CPU time "
+                         f"{r['cpu_s'] / peer['cpu_s']:.3f}{note}) -> "
+                         f">= {SPEED_TARGET:g}x faster: {pass_fail(ratio <= 1 / SPEED_TARGET)}")
+        against, source = (PEER, "the stored open-DARTS 2.0 figures") if peer is None else \
+            (peer, f"open-DARTS {grid_label(TARGET_SIDE)} in this run")
+        parts, passed = [], True
+        for key, name in QUANTITIES:
+            value = r[key]
+            ok = value is not None and abs(value - against[key]) <= ACCURACY_TOLERANCE
+            passed &= ok
+            difference = None if value is None else value - against[key]
+            parts.append(f"{name} {fmt(difference, '.4f', True)}")
+        lines.append(f"  {label}: resim - {source}: {', '.join(parts)} -> all within "
+                     f"{ACCURACY_TOLERANCE:g}: {pass_fail(passed)}")
+    for label, entries in equal_error.items():
+        if not entries:
+            lines.append(f"  {label}: equal-error time ratio: not measured")
+            continue
+        verdicts = [equal_error_verdict(e) for e in entries]
+        passed = sum(v == "PASS" for v in verdicts)
+        ratios = [e["ratio"] for e in entries if e["ratio"] is not None]
+        worst = f", largest resim/DARTS {max(ratios):.3f}" if ratios else ""
+        lines.append(f"  {label}: at equal error (BT, WC@1, RF@1 at the error of every "
+                     f"open-DARTS run): {passed} of {len(entries)} within "
+                     f"{EQUAL_ERROR_TARGET:g}{worst} -> {pass_fail(passed == len(entries))}")
+    return lines
 
 
 def scaling_table(results):
@@ -589,7 +791,8 @@ def scaling_table(results):
         if "failed" in r:
             rows.append([r["transport"], f"{r['spacing_m']:g} m"] + ["-"] * 15 + [r["failed"][:60]])
             continue
-        rows.append([r["transport"], grid_label(r), f"{r['particles']:,}", fmt(r["end_pvi"], ".2e"),
+        rows.append([r["transport"], grid_label(r["n_side"]), f"{r['particles']:,}",
+                     fmt(r["end_pvi"], ".2e"),
                      str(r["pressure_solves"]), str(r["steps"]), fmt(r["setup_s"], ".2f"),
                      fmt(r["pressure_s"], ".2f"), fmt(r["transport_s"], ".3f"),
                      fmt(r["output_s"], ".2f"), fmt(r["total_s"], ".2f"), fmt(r["peak_mb"], ".0f"),
@@ -631,32 +834,47 @@ def write_csv(path, rows):
         writer.writerows(rows)
 
 
-def parse_spacings(text):
-    return [float(v) for v in text.replace(",", " ").split()]
+def parse_list(kind):
+    def parse(text):
+        return [kind(v) for v in text.replace(",", " ").split()]
+    return parse
 
 
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--spacings", type=parse_spacings, default=None,
-                        help="particle spacings [m], comma separated (default 20,10,5: "
-                        "30^2, 60^2, 120^2 particles)")
-    parser.add_argument("--quick", action="store_true", help="spacings 20 and 10 m only")
-    parser.add_argument("--transport", choices=("both", *TRANSPORTS), default="both",
-                        help="transport step(s) to run (default both, side by side)")
+    parser.add_argument("--sides", type=parse_list(int), default=None,
+                        help="particles (and open-DARTS cells) per side, comma separated "
+                        "(default 30,60,120: spacing 20, 10, 5 m on the 600 m case)")
+    parser.add_argument("--spacings", type=parse_list(float), default=None,
+                        help="particle spacings [m] instead of --sides")
+    parser.add_argument("--orders", type=parse_list(int), default=list(ORDERS),
+                        help="resim transport orders (numerics.transport_order), default 1,2; "
+                        "a resim without that key runs order 1 only")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"smoke run: sides {','.join(map(str, QUICK_SIDES))}, reports every "
+                        f"{QUICK_REPORT_EVERY_PVI:g} PVI, reference = the finest open-DARTS run")
+    parser.add_argument("--transport", choices=("both", *TRANSPORTS), default="local-implicit",
+                        help="transport step(s) to run (default local-implicit; both = "
+                        "local-implicit and explicit side by side)")
+    parser.add_argument("--reference-side", type=int, default=None,
+                        help=f"cells per side of the open-DARTS run the work-precision errors "
+                        f"are taken against (default {REFERENCE_SIDE}; --quick: the finest "
+                        "side; 0: the finest open-DARTS run made)")
     parser.add_argument("--output", default=None, help="also write every run to this CSV file")
     parser.add_argument("--scaling", action="store_true",
                         help="also run the cost-per-particle-step scaling section")
     parser.add_argument("--scaling-only", action="store_true",
                         help="run only the scaling section (implies --scaling)")
-    parser.add_argument("--scaling-spacings", type=parse_spacings, default=None,
+    parser.add_argument("--scaling-spacings", type=parse_list(float), default=None,
                         help="spacings [m] of the scaling section (default 6,3,1.5,0.6: "
                         "1e4 .. 1e6 particles)")
     parser.add_argument("--scaling-transport", choices=("both", *TRANSPORTS),
                         default="local-implicit", help="transport of the scaling runs "
                         "(default local-implicit)")
-    parser.add_argument("--report-every-pvi", type=float, default=REPORT_EVERY_PVI,
-                        help=f"report interval of the reference runs (default {REPORT_EVERY_PVI})")
+    parser.add_argument("--report-every-pvi", type=float, default=None,
+                        help=f"report interval of the reference runs (default {REPORT_EVERY_PVI}; "
+                        f"--quick: {QUICK_REPORT_EVERY_PVI})")
     parser.add_argument("--darts-python", default=None,
                         help="Python interpreter with open-DARTS installed (default: this one)")
     parser.add_argument("--no-darts", action="store_true", help="do not look for open-DARTS")
@@ -669,13 +887,196 @@ def parse_args(argv=None):
     parser.add_argument("--worker", choices=("resim", "scaling", "darts"), help=argparse.SUPPRESS)
     parser.add_argument("--spacing", type=float, help=argparse.SUPPRESS)
     parser.add_argument("--transport-one", help=argparse.SUPPRESS)
+    parser.add_argument("--order", type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--end-pvi", type=float, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--scenario", default=None, help=argparse.SUPPRESS)
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.report_every_pvi is None:
+        args.report_every_pvi = QUICK_REPORT_EVERY_PVI if args.quick else REPORT_EVERY_PVI
+    bad = [order for order in args.orders if order not in ORDERS]
+    if bad:
+        parser.error(f"--orders: {bad} are not transport orders; give 1 and/or 2")
+    return args
 
 
 def transports_of(choice):
     return TRANSPORTS if choice == "both" else (choice,)
+
+
+def progress(label, result, t0):
+    status = result.get("failed") or result.get("unavailable") or \
+        f"total {result.get('total_s', float('nan')):.2f} s"
+    print(f"#   {label}: {time.perf_counter() - t0:.1f} s wall ({status}); load average now "
+          f"{load_average()}", flush=True)
+
+
+def run_darts_at(args, side, length, scenario):
+    t0 = time.perf_counter()
+    result = {"n_side": side, "spacing_m": length / side,
+              **spawn(args, "darts", length / side, extra=("--scenario", scenario),
+                      python=args.darts_python)}
+    if "missing" not in result:
+        progress(f"open-DARTS {grid_label(side)}", result, t0)
+    return result
+
+
+def reference_runs(args, case, sides, length, orders_available):
+    """resim at every (side, order, transport) and open-DARTS at every side, side by side,
+    then open-DARTS at the reference side. Returns (resim results, open-DARTS results,
+    the reference run or None, why open-DARTS did not run or None)."""
+    scenario = None if args.no_darts else json.dumps(scenario_of(case))
+    missing = "--no-darts" if args.no_darts else None
+    results, darts_results = [], []
+    for side in sides:
+        spacing = length / side
+        for order in args.orders:
+            for transport in transports_of(args.transport):
+                base = {"n_side": side, "spacing_m": spacing, "transport": transport,
+                        "order": order}
+                if order != 1 and not orders_available:
+                    results.append({**base, "unavailable": "unavailable: this resim has no "
+                                    "numerics.transport_order"})
+                    continue
+                t0 = time.perf_counter()
+                result = {**base, **spawn(args, "resim", spacing, transport, order=order)}
+                results.append(result)
+                progress(f"resim {configuration_label(result)} {grid_label(side)}", result, t0)
+        if missing is None:
+            result = run_darts_at(args, side, length, scenario)
+            if "missing" in result:
+                missing = result["missing"]
+            else:
+                darts_results.append(result)
+    reference = None
+    if missing is None:
+        wanted = args.reference_side if args.reference_side is not None else \
+            (max(sides) if args.quick else REFERENCE_SIDE)
+        done = ok_runs(darts_results)
+        if wanted == 0:
+            reference = max(done, key=lambda d: d["n_side"]) if done else None
+        else:
+            reference = next((d for d in done if d["n_side"] == wanted), None)
+            if reference is None and all(d["n_side"] != wanted for d in darts_results):
+                run = run_darts_at(args, wanted, length, scenario)
+                darts_results.append(run)
+                reference = None if "failed" in run else run
+    return results, darts_results, reference, missing
+
+
+def print_reference_sections(args, results, darts_results, reference, missing):
+    print()
+    print(f"## Quarter five-spot to {END_PVI:g} PVI (resim)\n")
+    print(reference_table(results))
+    print()
+    print(f"BT = breakthrough: the PVI at which the field water cut first exceeds "
+          f"{BREAKTHROUGH_CUT:g}, read from the reports (every {args.report_every_pvi:g} PVI) "
+          "by linear interpolation in PVI between the first report above it and the one "
+          "before; WC@1, RF@1 = field water cut and recovery factor at 1 PVI (the last "
+          "report); max|bal| = worst |water balance| / pore volume over the reports.")
+    jumps = [r["cut_after_breakthrough"] for r in ok_runs(results) + ok_runs(darts_results)
+             if r.get("cut_after_breakthrough") is not None]
+    if jumps:
+        print(f"At the first report above {BREAKTHROUGH_CUT:g} the water cut is already "
+              f"{min(jumps):.2f}-{max(jumps):.2f} (every run here, both solvers): the front "
+              "arrives within one report interval, so the interpolation puts BT just after "
+              f"the report before it and BT is resolved to about {args.report_every_pvi:g} "
+              "PVI; BT differences of one report interval are the reading, not the solvers.")
+    print()
+    comparison = comparison_table(results)
+    if comparison:
+        print("## Local-implicit (LI) against explicit (EX) transport\n")
+        print(comparison)
+        print()
+    if missing is not None:
+        print(f"## open-DARTS\n\nopen-DARTS not run ({missing}; interpreter "
+              f"{args.darts_python or sys.executable}). Install it in a separate virtualenv "
+              "(`pip install open-darts==2.0.0`) and pass `--darts-python`.\n")
+    else:
+        print("## open-DARTS on this machine, same scenario\n")
+        version = next((d.get("version") for d in darts_results if "version" in d), "?")
+        print(f"open-DARTS {version}: structured grid, TPFA, fully implicit dead-oil physics, "
+              f"OBL steps {DARTS_OBL_P_STEP:g} bar / {DARTS_OBL_Z_STEP:g}, dt_first "
+              f"{DARTS_DT_FIRST:g} day, dt_max {DARTS_DT_MAX:g} day, phase compressibility "
+              f"{DARTS_COMPRESSIBILITY:g} 1/bar, wells in the corner cells, run to each report "
+              f"({args.report_every_pvi:g} PVI) and sampled there like resim; total = model "
+              "build + init + run.\n")
+        print(darts_table(darts_results))
+        print()
+    print("## Time resim / open-DARTS, per resolution and transport order\n")
+    print(ratio_table(results, darts_results))
+    print()
+    print("`s` = total wall seconds of the run (resim: `resim.run`, set-up, stepping and output; "
+          "open-DARTS: model build, init and run), from back-to-back subprocesses of this "
+          "invocation; `/DARTS` = resim / open-DARTS (below 1: resim faster), `/DARTS cpu` "
+          "the same for the CPU times (what to read when other load starved one run); dBT, "
+          "dWC, dRF = resim - open-DARTS at the same resolution.\n")
+
+    equal_error = {}
+    reference_label = "no reference" if reference is None else \
+        f"open-DARTS {grid_label(reference['n_side'])}"
+    print(f"## Work-precision against {reference_label}\n")
+    if reference is None:
+        print("Needs an open-DARTS reference run "
+              + (f"({missing})." if missing else "(it failed)."))
+        print()
+    else:
+        darts_ok = errors_against(ok_runs(darts_results), reference)
+        by_configuration = {}
+        for r in ok_runs(results):
+            by_configuration.setdefault(f"resim {configuration_label(r)}", []).append(r)
+        for runs in by_configuration.values():
+            errors_against(runs, reference)
+        print(work_precision_table(reference, by_configuration, sorted(
+            darts_ok, key=lambda d: d["n_side"])))
+        print()
+        print(f"Errors = |value - open-DARTS {grid_label(reference['n_side'])}| of the same "
+              "quantity (BT read as above, from both solvers' reports); wall s as in the "
+              "ratio table.\n")
+        peers = [d for d in darts_ok if d["n_side"] < reference["n_side"]]
+        for label, runs in by_configuration.items():
+            equal_error[label] = equal_error_rows(runs, peers)
+        print("### Equal-error time ratio\n")
+        print(equal_error_table(equal_error))
+        print()
+        print("At the error of each open-DARTS run (the reference excluded), `resim s` is the "
+              "wall time resim needs for that error: its work-precision curve (the runs more "
+              "accurate than every faster one) interpolated linearly in log(time) against "
+              "log(error); `<=` when even resim's fastest run is more accurate (its time is "
+              "then an upper bound); `-` when no resim run is that accurate (no extrapolation). "
+              "`open-DARTS s` is read from open-DARTS' own curve the same way (a run less "
+              "accurate than a faster one gets the faster one's time). "
+              f"Errors below {ERROR_FLOOR:g} count as {ERROR_FLOOR:g}. The errors are "
+              "differences to open-DARTS, so a limit resim converges to that differs from "
+              "open-DARTS' (e.g. RF@1: incompressible volumes against slightly compressible "
+              "masses) is never reached however fine the cloud.\n")
+    print("## Targets\n")
+    print(f"  (a) {grid_label(TARGET_SIDE)} to {END_PVI:g} PVI at least {SPEED_TARGET:g}x faster "
+          f"than open-DARTS in the same run; (b) BT, WC@1 and RF@1 there within "
+          f"{ACCURACY_TOLERANCE:g} of open-DARTS {grid_label(TARGET_SIDE)}; (c) at equal error "
+          f"against the finest open-DARTS run, resim's wall time at most {EQUAL_ERROR_TARGET:g} "
+          "of open-DARTS'.")
+    lines = target_lines(results, darts_results, equal_error)
+    print("\n".join(lines) if lines else f"  not measured ({grid_label(TARGET_SIDE)} not run)")
+    print()
+
+
+def scaling_runs(args):
+    scaling = []
+    print(f"# scaling runs: end_pvi = {SCALING_PVI_PER_M2:g} * spacing^2, "
+          f"{SCALING_REPORTS} reports (pressure updated at each), well radius "
+          f"{SCALING_WELL_RADIUS:g} m, the case's transport order")
+    for spacing in args.scaling_spacings or SCALING_SPACINGS:
+        for transport in transports_of(args.scaling_transport):
+            t0 = time.perf_counter()
+            result = {"spacing_m": spacing, "transport": transport}
+            result.update(spawn(args, "scaling", spacing, transport))
+            scaling.append(result)
+            progress(f"{spacing:g} m {transport}", result, t0)
+    print()
+    print("## Cost per particle-step, 1e4 to 1e6 particles (short runs)\n")
+    print(scaling_table(scaling))
+    print()
+    return scaling
 
 
 def main(argv=None):
@@ -683,6 +1084,9 @@ def main(argv=None):
     if args.worker == "darts":
         worker_darts(args)
         return 0
+    from resim import numba_cache
+
+    numba_cache.configure()   # this script owns its process: key numba's cache by resim's sources
     if args.worker:
         worker_resim(args)
         return 0
@@ -690,13 +1094,21 @@ def main(argv=None):
     import resim
 
     args.scaling = args.scaling or args.scaling_only
-    spacings = args.spacings or (QUICK_SPACINGS if args.quick else FULL_SPACINGS)
     case = resim.load_case(args.case)
+    length = float(case.model.geometry.lengths[0])
+    if args.spacings:
+        sides = [round(length / spacing) for spacing in args.spacings]
+    else:
+        sides = args.sides or list(QUICK_SIDES if args.quick else FULL_SIDES)
+    orders_available = has_transport_order(case)
     description = f" ({case.description})" if getattr(case, "description", "") else ""
     print(f"# resim {resim.__version__} IMPES reference: {os.path.relpath(args.case)}{description}")
     print(f"# machine: {os.cpu_count()} logical CPUs, load average {load_average()} at start; "
           f"BLAS/OpenMP/numba threads in the workers: "
           f"{args.blas_threads if args.blas_threads > 0 else 'inherited'}")
+    print(f"# transport orders: {', '.join(map(str, args.orders))} requested; "
+          + ("numerics.transport_order available" if orders_available else
+             "this resim has no numerics.transport_order: order 1 only, order 2 unavailable"))
     start = time.perf_counter()
     warm_up(args.case, "local-implicit")
     print(f"# warm-up in the driver (numba compile or cache load): "
@@ -704,94 +1116,15 @@ def main(argv=None):
           "subprocess that repeats a 10x10 warm-up first. Warm-up is NOT counted.")
     print(flush=True)
     rows = []
-
-    results = []
     if not args.scaling_only:
         print(f"# reference runs to {END_PVI:g} PVI, reports every {args.report_every_pvi:g} PVI "
-              "(the pressure is updated at every report)")
-        for spacing in spacings:
-            for transport in transports_of(args.transport):
-                t0 = time.perf_counter()
-                result = {"spacing_m": spacing, "transport": transport}
-                result.update(spawn(args, "resim", spacing, transport))
-                results.append(result)
-                status = result.get("failed", f"total {result.get('total_s', float('nan')):.2f} s")
-                print(f"#   {spacing:g} m {transport}: {time.perf_counter() - t0:.1f} s wall "
-                      f"({status}); load average now {load_average()}", flush=True)
-        print()
-        print("## Quarter five-spot to 1 PVI\n")
-        print(reference_table(results))
-        print()
-        print("BT = breakthrough (first field water cut > 1e-3, linear in PVI between reports); "
-              "WC@1, RF@1 = field water cut and recovery factor at 1 PVI; max|bal| = worst "
-              "|water balance| / pore volume over the reports; dBT, dWC, dRF = resim - peer.")
-        print()
-        comparison = comparison_table(results)
-        if comparison:
-            print("## Local-implicit (LI) against explicit (EX) transport\n")
-            print(comparison)
-            print()
-        print("## Against the open-DARTS 2.0 peer figures\n")
-        print(f"Peer: breakthrough {PEER['breakthrough_pvi']} PVI, water cut {PEER['water_cut']} "
-              f"and recovery {PEER['recovery']} at 1 PVI; wall time 60x60: "
-              f"{PEER_SECONDS[3600]} s, 120x120: {PEER_SECONDS[14400]} s.")
-        print(f"Targets: 120x120 total <= {TIME_TARGET[1]:g} s; breakthrough, water cut and "
-              f"recovery within {ACCURACY_TOLERANCE} of the peer.")
-        print("\n".join(target_lines(results)))
-        print()
-        rows += results
-
-        if not args.no_darts:
-            scenario = json.dumps(scenario_of(case))
-            darts_results = []
-            probe = spawn(args, "darts", spacings[0], extra=("--scenario", scenario),
-                          python=args.darts_python)
-            if "missing" in probe:
-                print(f"## open-DARTS\n\nopen-DARTS not found ({probe['missing']}) in "
-                      f"{args.darts_python or sys.executable}; no side-by-side run. Install it "
-                      "(`pip install open-darts`, best in a separate virtualenv) and pass "
-                      "`--darts-python`.")
-            else:
-                darts_results.append({"spacing_m": spacings[0], **probe})
-                for spacing in spacings[1:]:
-                    darts_results.append({"spacing_m": spacing,
-                                          **spawn(args, "darts", spacing,
-                                                  extra=("--scenario", scenario),
-                                                  python=args.darts_python)})
-                for d in darts_results:
-                    status = d.get("failed", f"total {d.get('total_s', float('nan')):.2f} s")
-                    print(f"#   open-DARTS {d['spacing_m']:g} m: {status}")
-                print("\n## open-DARTS on this machine, same scenario\n")
-                print(f"open-DARTS {probe.get('version', '?')}: structured grid, TPFA, fully "
-                      f"implicit dead-oil physics, OBL steps {DARTS_OBL_P_STEP:g} bar / "
-                      f"{DARTS_OBL_Z_STEP:g}, dt_first {DARTS_DT_FIRST:g} day, dt_max "
-                      f"{DARTS_DT_MAX:g} day, phase compressibility {DARTS_COMPRESSIBILITY:g} 1/bar, "
-                      f"wells in the corner cells, run to each report ({args.report_every_pvi:g} "
-                      "PVI) and sampled there like resim; total = model build + init + run.\n")
-                print(darts_table(darts_results, results))
-                rows += [{"transport": "open-darts", **d} for d in darts_results]
-            print()
-
+              "(the pressure is updated at every report); per side resim, then open-DARTS")
+        results, darts_results, reference, missing = reference_runs(args, case, sides, length,
+                                                                    orders_available)
+        print_reference_sections(args, results, darts_results, reference, missing)
+        rows += results + [{"transport": "open-darts", **d} for d in darts_results]
     if args.scaling:
-        scaling = []
-        print(f"# scaling runs: end_pvi = {SCALING_PVI_PER_M2:g} * spacing^2, "
-              f"{SCALING_REPORTS} reports (pressure updated at each), well radius "
-              f"{SCALING_WELL_RADIUS:g} m")
-        for spacing in args.scaling_spacings or SCALING_SPACINGS:
-            for transport in transports_of(args.scaling_transport):
-                t0 = time.perf_counter()
-                result = {"spacing_m": spacing, "transport": transport}
-                result.update(spawn(args, "scaling", spacing, transport))
-                scaling.append(result)
-                status = result.get("failed", f"total {result.get('total_s', float('nan')):.2f} s")
-                print(f"#   {spacing:g} m {transport}: {time.perf_counter() - t0:.1f} s wall "
-                      f"({status}); load average now {load_average()}", flush=True)
-        print()
-        print("## Cost per particle-step, 1e4 to 1e6 particles (short runs)\n")
-        print(scaling_table(scaling))
-        print()
-        rows += [{"section": "scaling", **r} for r in scaling]
-
+        rows += [{"section": "scaling", **r} for r in scaling_runs(args)]
     print(f"# load average at the end: {load_average()}")
     if args.output:
         write_csv(args.output, rows)
