@@ -82,7 +82,7 @@ class WellPressureProblem:
         assembled, factor = self.assembled(unknowns)
         mobility = self.terms.total_mobility_at(factor)
         well_source, diagonal, block = well_terms(self.wells, self.controls, mobility,
-                                                  self.bulk_volumes)
+                                                  self.bulk_volumes, factor)
         if self.terms.accumulation is not None:
             diagonal = diagonal + self.terms.accumulation
         return self.system.reduced_from(
@@ -143,7 +143,8 @@ def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effec
         assembled, factor = problem.assembled(unknowns)
         problem.factor = None
         pressure = terms.system.expand(unknowns)
-        rates, bhp = well_rates(wells, controls, pressure, terms.total_mobility_at(factor))
+        rates, bhp = well_rates(wells, controls, pressure, terms.total_mobility_at(factor),
+                                factor)
         controls, changed = switch_controls(wells, controls, pressure, rates, bhp, shut_now)
         if not changed:
             change = None

@@ -178,7 +178,7 @@ def _shift_level(setup, terms, result, old_pressure):
     mobility = terms.total_mobility_at(result.factor)
     change = result.change if result.change is not None and terms.steps_from_old_pressure \
         else result.pressure - old_pressure
-    bhp_response = sum(w.productivity(mobility)
+    bhp_response = sum(w.productivity(mobility, result.factor)
                        for w, control in zip(setup.wells, result.controls)
                        if control == WellControl.BHP)
     inflow = result.well_rates.sum() + setup.face_inflow.sum()
@@ -187,7 +187,7 @@ def _shift_level(setup, terms, result, old_pressure):
     result.pressure = result.pressure + shift
     result.change = change + shift
     result.well_rates, result.well_bhp = well_rates(setup.wells, result.controls, result.pressure,
-                                                    mobility)
+                                                    mobility, result.factor)
     scale = max(float(np.abs(result.well_rates).sum() + np.abs(setup.face_inflow).sum()),
                 float(np.abs(capacity * change).sum()), 1e-300)
     return float(abs(imbalance) / scale)
@@ -209,14 +209,15 @@ def _conserve_volume(setup, terms, result, old_pressure, length):
     mobility = terms.total_mobility_at(result.factor)
     change = result.pressure - old_pressure
     weight = np.abs(change) + CORRECTION_SPREAD * np.abs(change).max() + 1e-300
-    bhp_response = sum(w.productivity(mobility) * (w.weights @ weight[w.particles])
+    bhp_response = sum(w.productivity(mobility, result.factor) *
+                       (w.weights @ weight[w.particles])
                        for w, control in zip(setup.wells, result.controls)
                        if control == WellControl.BHP)
     inflow = result.well_rates.sum() + setup.face_inflow.sum()
     imbalance = inflow - capacity @ change
     result.pressure = result.pressure + imbalance / (capacity @ weight + bhp_response) * weight
     result.well_rates, result.well_bhp = well_rates(setup.wells, result.controls, result.pressure,
-                                                    mobility)
+                                                    mobility, result.factor)
     scale = max(abs(inflow), float(np.abs(capacity * change).sum()), 1e-300)
     return (result.pressure - old_pressure) / length, float(abs(imbalance) / scale)
 
@@ -232,7 +233,7 @@ def _rate_floor(setup, terms, result):
     of the BHP wells (a reservoir at rest, wells at its pressure, has no throughput and its
     imbalance is round-off of that size)."""
     mobility = terms.total_mobility_at(result.factor)
-    return RATE_RESOLUTION * sum(w.productivity(mobility) * abs(w.active_bhp)
+    return RATE_RESOLUTION * sum(w.productivity(mobility, result.factor) * abs(w.active_bhp)
                                  for w, control in zip(setup.wells, result.controls)
                                  if control == WellControl.BHP)
 

@@ -141,7 +141,7 @@ def wells_at_record_time(setup, state):
     factor = setup.effects.mobility_factor(state.pressure)
     if factor is not None:
         mobility = mobility * factor
-    return well_rates(setup.wells, state.controls, state.pressure, mobility)
+    return well_rates(setup.wells, state.controls, state.pressure, mobility, factor)
 
 
 def state_from_record(setup, time, values, count):

@@ -7,7 +7,7 @@ here (that is :class:`resim.simulator.state.State`), except the linear solvers' 
 preconditioners, which are caches.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -90,7 +90,10 @@ def build_setup(case):
     dirichlet, flux, inflow = face_conditions(case.boundary, cloud, thickness, scheme)
     system = PressureSystem(cloud, scheme, dirichlet, flux)
     bulk = rock.bulk_volumes(system.volumes)
-    wells = tuple(place_wells(case.wells, cloud, rock.permeability, thickness, system.scheme.name))
+    injected = float(mobility.water(np.array([mobility.highest]))[0])
+    wells = tuple(replace(well, injected_mobility=injected) if well.is_injector else well
+                  for well in place_wells(case.wells, cloud, rock.permeability, thickness,
+                                          system.scheme.name))
     initial = case.initial.saturation_at(cloud.points, case.relperm)
     context = EffectContext(cloud, rock.porosity, rock.permeability, case.relperm, mobility)
     effects = build_effects(case.effects, context, case.mode)

@@ -49,6 +49,7 @@ class PlacedWell:
     particles: np.ndarray
     weights: np.ndarray
     index: float
+    injected_mobility: float | None = None   # [1/(Pa s)] an injector's fluid (water at 1 - S_or)
 
     @property
     def particle(self):
@@ -59,9 +60,14 @@ class PlacedWell:
         """The group pressure p_G = sum w_c p_c [Pa] of a pressure (N,)."""
         return float(self.weights @ pressure[self.particles])
 
-    def productivity(self, total_mobility):
-        """J lambda_G [m^3/(Pa s)] at a total mobility (N,)."""
-        return self.index * float(self.weights @ total_mobility[self.particles])
+    def productivity(self, total_mobility, factor=None):
+        """J lambda_G [m^3/(Pa s)] at a total mobility (N,) (times the mobility factor (N,)
+        of k(p), mu(p) if any): an injector's connection carries the mobility of the fluid it
+        injects, ``injected_mobility`` (times the factor there), the standard convention."""
+        if self.injected_mobility is None:
+            return self.index * float(self.weights @ total_mobility[self.particles])
+        scale = 1.0 if factor is None else float(self.weights @ factor[self.particles])
+        return self.index * self.injected_mobility * scale
 
     @property
     def name(self):
@@ -155,9 +161,11 @@ def nearest_particle(cloud, position):
     return int(np.argmin(np.linalg.norm(cloud.points - position, axis=1)))
 
 
-def well_terms(wells, controls, total_mobility, bulk_volumes):
+def well_terms(wells, controls, total_mobility, bulk_volumes, factor=None):
     """(source (N,) [1/s], diagonal (N,) [1/(Pa s)], block) of the wells in the pressure
-    equation, per unit bulk volume: rate wells as sources, BHP wells as implicit terms.
+    equation, per unit bulk volume: rate wells as sources, BHP wells as implicit terms
+    (total_mobility (N,) includes the mobility factor (N,) or None, which an injector's
+    mobility takes).
     block: the off-diagonal couplings w_c w_j J lambda_G / V_c (c != j) of BHP group wells,
     an (N, N) CSR matrix, or None when every BHP well has one particle."""
     n = total_mobility.size
@@ -169,7 +177,7 @@ def well_terms(wells, controls, total_mobility, bulk_volumes):
         if control == WellControl.RATE:
             np.add.at(source, i, well.sign * well.rate * w / bulk_volumes[i])
         elif control == WellControl.BHP:
-            coefficient = well.productivity(total_mobility) * w / bulk_volumes[i]
+            coefficient = well.productivity(total_mobility, factor) * w / bulk_volumes[i]
             np.add.at(diagonal, i, coefficient * w)
             np.add.at(source, i, coefficient * well.active_bhp)
             if i.size > 1:
@@ -185,13 +193,14 @@ def well_terms(wells, controls, total_mobility, bulk_volumes):
     return source, diagonal, block
 
 
-def well_rates(wells, controls, pressure, total_mobility):
-    """Rates (W,) [m^3/s, + into the reservoir] and BHP (W,) [Pa] at the given pressure (N,)."""
+def well_rates(wells, controls, pressure, total_mobility, factor=None):
+    """Rates (W,) [m^3/s, + into the reservoir] and BHP (W,) [Pa] at the given pressure (N,)
+    (mobilities as :func:`well_terms`)."""
     rates = np.zeros(len(wells))
     bhp = np.zeros(len(wells))
     for k, (well, control) in enumerate(zip(wells, controls)):
         p = well.pressure(pressure)
-        productivity = well.productivity(total_mobility)
+        productivity = well.productivity(total_mobility, factor)
         if control == WellControl.RATE:
             rates[k] = well.sign * well.rate
             bhp[k] = p + rates[k] / productivity

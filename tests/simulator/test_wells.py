@@ -261,3 +261,42 @@ def test_injector_bhp_limit_in_a_run_switches_control():
     # producer rate equals the injection (closed box, incompressible): the field balances
     produced = dataset["well_water_rate"].values[:, 1] + dataset["well_oil_rate"].values[:, 1]
     assert np.allclose(produced, injected, rtol=1e-10)
+
+
+def test_an_injector_into_oil_has_the_composite_radial_bhp_of_its_water():
+    # injection mobility: the connection carries the injected water's mobility lambda_w, the
+    # reservoir (oil, S = S_wc) lambda_o = lambda_w / 5. Steady radial flow then has a water
+    # bank out to the connection's equivalent radius r_eq, oil beyond:
+    #   p_w = p(r) + q / (2 pi k H) [ln(r_eq / r_w) / lambda_w + ln(r / r_eq) / lambda_o]
+    from dataclasses import replace
+
+    permeability, spacing, half_width, radius, _ = RADIAL_CASES["isotropic"]
+    oil_viscosity = 5 * VISCOSITY
+    rate = 100.0 / DAY
+    problem = RadialProblem(permeability, spacing, half_width, radius, rate * 5, -1.0)
+    n = problem.cloud.n_particles
+    tensor = np.broadcast_to(permeability, (n, 2, 2)).copy()
+    spec = WellSpec("I", np.zeros(2), "injector", rate=rate, radius=radius)
+    well = replace(place_wells([spec], problem.cloud, tensor, THICKNESS, "consistent")[0],
+                   injected_mobility=1.0 / VISCOSITY)
+    # the oil zone's exact solution (slope q mu_o / (2 pi k H)) prescribed beyond the far circle
+    system = PressureSystem(problem.cloud, "consistent",
+                            Dirichlet(problem.fixed, np.where(problem.fixed, problem.exact, 0.0)))
+    terms = PressureTerms.plain(system, tensor, np.full(n, 1.0 / oil_viscosity))
+    result = solve_with_wells(terms, [well], initial_controls([well]),
+                              problem.cloud.volumes * THICKNESS, np.zeros(n), "direct", NO_EFFECTS)
+    k = float(permeability[0, 0])
+    equivalent = radius * math.exp(2 * math.pi * k * THICKNESS / well.index)
+    oil_slope = rate * oil_viscosity / (2 * math.pi * k * THICKNESS)
+    water_slope = rate * VISCOSITY / (2 * math.pi * k * THICKNESS)
+    # problem.exact: p_w - oil_slope ln(rho / r_w); the oil zone holds it beyond r_eq
+    analytic = WELLBORE_PRESSURE - oil_slope * math.log(equivalent / radius) + \
+        water_slope * math.log(equivalent / radius)
+    error = (result.well_bhp[0] - analytic) / (analytic - problem.outer_pressure)
+    print(f"BHP {result.well_bhp[0] / BAR:.4f} bar, composite radial {analytic / BAR:.4f} bar, "
+          f"error {error:.2e}; with the oil's mobility it would be "
+          f"{(WELLBORE_PRESSURE) / BAR:.4f} bar")
+    assert abs(error) <= 1e-4
+    # the convention matters: the total mobility of the oil-filled particle would put the BHP
+    # at p_w, (oil_slope - water_slope) ln(r_eq / r_w) higher
+    assert WELLBORE_PRESSURE - analytic > 0.1 * (analytic - problem.outer_pressure)
