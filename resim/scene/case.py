@@ -85,8 +85,10 @@ class Numerics:
 
     scheme: a linear scheme of resim.meshless.schemes.SCHEMES or "default"; cfl: transport
     step fraction of the stable step; saturation_change: largest |dSw| between pressure
-    updates; mobility_change: largest relative change of the total mobility at any particle
-    between them (default 0.3, None: no limit); pressure_interval [s]: longest time between them (None = no limit);
+    updates at any particle; mobility_change: largest relative change of the total mobility
+    between them, in the pore-volume weighted mean or at a well's connection (None: no
+    limit; see resim.simulator.stepper.mobility_change); pressure_interval [s]: longest
+    time between them (None = no limit);
     linear_solver: a name in resim.pressure.linear_solvers.SOLVERS; min_step, max_step [s];
     transport: "local-implicit" (default: the few particles that limit the explicit step,
     next to wells, are updated implicitly) or "explicit" (all under the global CFL limit);
@@ -96,14 +98,14 @@ class Numerics:
 
     scheme: str = "default"
     cfl: float = 0.9
-    saturation_change: float = 0.2
+    saturation_change: float = 0.5
     pressure_interval: float | None = None
     linear_solver: str = "auto"
     min_step: float = DEFAULT_MIN_STEP
     max_step: float | None = None
     transport: str = "local-implicit"
     transport_order: int = 1
-    mobility_change: float | None = 0.3
+    mobility_change: float | None = 0.05
 
     def validate(self, effects, mode, where="numerics"):
         """Ranges and names, then the rules of every effect in ``effects`` (names)."""

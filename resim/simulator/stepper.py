@@ -4,8 +4,10 @@ One *interval* starts with a pressure update at the current saturation
 (:mod:`resim.simulator.pressure_update`), fixes the fluxes and the transport
 (:mod:`resim.simulator.interval`) and then advances the saturation by explicit sub-steps
 under the step limit of every active effect, until the total mobility has changed by more
-than ``numerics.mobility_change`` (relative, at any particle) or the saturation by more than
-``numerics.saturation_change`` since the update, or ``numerics.pressure_interval`` has passed.
+than ``numerics.mobility_change`` (:func:`mobility_change`: relative, in the pore-volume
+weighted mean or at a well's connection) or the saturation by more than
+``numerics.saturation_change`` at a particle since the update, or
+``numerics.pressure_interval`` has passed.
 
 Reports force nothing: a report (or the end) that falls inside a sub-step is taken by a
 second, shorter step from the same state to the report time with the same fluxes; the run
@@ -235,12 +237,25 @@ def _update_due(setup, interval, state, start_mobility):
     numerics = setup.case.numerics
     if np.abs(state.saturation - interval.start_saturation).max() > numerics.saturation_change:
         return True
-    if numerics.mobility_change is not None:
-        total = setup.mobility.total(state.saturation)
-        if np.max(np.abs(total - start_mobility) / start_mobility) > numerics.mobility_change:
-            return True
+    if numerics.mobility_change is not None and \
+            mobility_change(setup, start_mobility, state.saturation) > numerics.mobility_change:
+        return True
     return bool(numerics.pressure_interval) and \
         state.time - interval.start_time >= numerics.pressure_interval
+
+
+def mobility_change(setup, start_mobility, saturation):
+    """The change of the total mobility (N,) since ``start_mobility`` (N,) [1/(Pa s)] that
+    ``numerics.mobility_change`` bounds: the larger of its pore-volume weighted mean
+    relative change and the relative change of any well's connection mobility
+    sum_c w_c lambda_c (a front reaching a producer moves its rate at once)."""
+    total = setup.mobility.total(saturation)
+    relative = np.abs(total - start_mobility) / start_mobility
+    change = float(setup.pore_volume @ relative) / setup.total_pore_volume
+    for well in setup.wells:
+        before = float(well.weights @ start_mobility[well.particles])
+        change = max(change, abs(float(well.weights @ total[well.particles]) - before) / before)
+    return change
 
 
 def take_step(setup, state, interval, dt, stable, mobilities, timers, stops=NEVER,

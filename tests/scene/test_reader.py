@@ -68,7 +68,8 @@ def test_quarter_five_spot_values_are_si():
     assert case.schedule.report_every_pvi == 0.05
     assert (case.particles.spacing, case.particles.layout) == (10.0, "cell")
     assert case.numerics.min_step == pytest.approx(1e-6 * DAY)
-    assert (case.numerics.cfl, case.numerics.saturation_change) == (0.9, 0.2)
+    assert (case.numerics.cfl, case.numerics.saturation_change) == (0.9, 0.5)
+    assert (case.numerics.mobility_change, case.numerics.transport_order) == (0.05, 1)
     assert case.initial.water_saturation == 0.1 and case.initial.pressure == 150 * BAR
     cloud, rock = case.model.build(case.particles)
     assert cloud.n_particles == 3600
@@ -246,7 +247,8 @@ def test_defaults(quarter):
     assert (case.particles.jitter, case.particles.smoothing, case.particles.layout,
             case.particles.seed) == (0.0, DEFAULT_SMOOTHING_RATIO, "cell", 0)
     assert (case.numerics.scheme, case.numerics.cfl, case.numerics.saturation_change,
-            case.numerics.linear_solver) == ("default", 0.9, 0.2, "auto")
+            case.numerics.linear_solver) == ("default", 0.9, 0.5, "auto")
+    assert (case.numerics.mobility_change, case.numerics.transport_order) == (0.05, 1)
     assert case.numerics.min_step == pytest.approx(1e-6 * DAY)
     assert case.numerics.pressure_interval is None and case.numerics.max_step is None
     assert case.initial.water_saturation == 0.1 and case.initial.pressure == 100 * BAR
@@ -339,3 +341,23 @@ def test_well_and_boundary_data_objects():
     assert (well.control, well.is_injector, well.radius) == ("bhp", False, 0.1)
     face = FaceBoundary("ymax", "pressure", pressure=1e7)
     assert (face.axis, face.side) == (1, 1)
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("transport_order", 3, "transport_order: 3 is not valid; valid values: 1"),
+    ("transport_order", "2", "transport_order: '2' is not valid"),
+    ("mobility_change", 0.0, "mobility_change"),
+    ("mobility_change", -0.1, "mobility_change"),
+])
+def test_bad_transport_numerics_are_refused_with_the_key(key, value, message):
+    case = load_case(QUARTER_FIVE_SPOT)
+    setattr(case.numerics, key, value)
+    with pytest.raises(ValueError, match=message):
+        case.validate()
+
+
+def test_order_two_needs_the_faces_of_the_conservative_scheme():
+    case = load_case(QUARTER_FIVE_SPOT)
+    case.numerics.transport_order, case.numerics.scheme = 2, "consistent"
+    with pytest.raises(ValueError, match="transport_order = 2 reconstructs on the faces"):
+        case.validate()

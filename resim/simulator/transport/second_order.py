@@ -8,7 +8,9 @@ One forward-Euler stage from S:
    :mod:`~resim.simulator.transport.phase`, local implicit particles included) gives S^L
    and its pair water fluxes W^L (P,), upwinded on the particles' saturations;
 2. the same pair fluxes on the limited midpoint saturations of
-   :mod:`~resim.simulator.transport.stencil` give W^H; the correction A = W^H - W^L is
+   :mod:`~resim.simulator.transport.stencil` give W^H (the total-flux form reads f_w there
+   from its monotone table, :attr:`resim.fluids.mobility.PhaseMobility.fractional_flow_table`,
+   4097 points: 5e-8 off the curve); the correction A = W^H - W^L is
    antisymmetric (what leaves one particle enters the other), zero on the pairs of an
    implicit particle;
 3. Zalesak's limiter scales each A_k by alpha_k in [0, 1] so that every particle ends within
@@ -26,6 +28,7 @@ of the two stages', so the stepper's cumulative volumes stay exact.
 import numba
 import numpy as np
 
+from ...fluids.tables import table_lookup
 from .base import Transport, TransportStep
 from .phase import PhaseTransport, water_pair_fluxes_sided
 
@@ -72,11 +75,18 @@ class SecondOrderTransport(Transport):
 
     def _stage(self, saturation, mobilities, fraction, dt):
         low = self.base.advance(saturation, mobilities, fraction, dt)
-        low_water = self._first_order_water(saturation, mobilities, low.fraction)
-        row_value, col_value = self.stencil.midpoint_values(saturation)
-        correction = self._high_order_water(saturation, row_value, col_value) - low_water
-        correction[~self.corrected] = 0.0
         stencil = self.stencil
+        if isinstance(self.base, PhaseTransport):
+            low_water = self._first_order_water(saturation, mobilities, low.fraction)
+            row_value, col_value = stencil.midpoint_values(saturation)
+            correction = self._high_order_water(saturation, row_value, col_value) - low_water
+            correction[~self.corrected] = 0.0
+        else:
+            correction = np.empty(stencil.rows.size)
+            table_s, table_f = self.mobility.fractional_flow_table
+            upwind_corrections(stencil.rows, stencil.cols, self.total_flux, saturation,
+                               low.fraction, stencil.limited_gradients(saturation),
+                               stencil.half, table_s, table_f, self.corrected, correction)
         corrected = np.empty(saturation.size)
         flux_corrected(stencil.rows, stencil.cols, correction, low.saturation, saturation,
                        stencil.offsets, stencil.neighbours, self.operator.pore_volume, dt,
@@ -84,23 +94,17 @@ class SecondOrderTransport(Transport):
         return TransportStep(corrected, low.fraction, low.expansion_saturation)
 
     def _first_order_water(self, saturation, mobilities, fraction):
-        """(P,) the first-order pair water fluxes [m^3/s] the base step used."""
+        """(P,) the first-order pair water fluxes [m^3/s] the phase form's step used."""
         stencil = self.stencil
-        if isinstance(self.base, PhaseTransport):
-            lam_w, lam_o = mobilities
-            return self._phase_water(saturation, lam_w[stencil.rows], lam_o[stencil.rows],
-                                     lam_w[stencil.cols], lam_o[stencil.cols])
-        upwind = np.where(self.total_flux > 0.0, stencil.rows, stencil.cols)
-        return self.total_flux * fraction[upwind]
+        lam_w, lam_o = mobilities
+        return self._phase_water(saturation, lam_w[stencil.rows], lam_o[stencil.rows],
+                                 lam_w[stencil.cols], lam_o[stencil.cols])
 
     def _high_order_water(self, saturation, row_value, col_value):
-        """(P,) pair water fluxes [m^3/s] on the midpoint saturations."""
-        if isinstance(self.base, PhaseTransport):
-            lw_row, lo_row = self.mobility.phases(row_value)
-            lw_col, lo_col = self.mobility.phases(col_value)
-            return self._phase_water(saturation, lw_row, lo_row, lw_col, lo_col)
-        upwind_value = np.where(self.total_flux > 0.0, row_value, col_value)
-        return self.total_flux * self.mobility.fractional_flow(upwind_value)
+        """(P,) the phase form's pair water fluxes [m^3/s] on the midpoint saturations."""
+        lw_row, lo_row = self.mobility.phases(row_value)
+        lw_col, lo_col = self.mobility.phases(col_value)
+        return self._phase_water(saturation, lw_row, lo_row, lw_col, lo_col)
 
     def _phase_water(self, saturation, lw_row, lo_row, lw_col, lo_col):
         base, stencil = self.base, self.stencil
@@ -109,6 +113,27 @@ class SecondOrderTransport(Transport):
                                 base.pairs.transmissibility, base.psi_at(saturation),
                                 lw_row, lo_row, lw_col, lo_col, out)
         return out
+
+
+@numba.njit(cache=True)
+def upwind_corrections(rows, cols, flux, saturation, fraction, gradient, half, table_s,
+                       table_f, corrected, out):
+    """out[k] = F_k (f(S_u + G_u . (x_d - x_u) / 2) - f_u) for pair k with upwind particle u
+    (downwind d): the total-flux form's correction beyond the first-order flux F_k f_u
+    (fraction (N,) the step's f_w), f_w at the midpoint from its table; zero where not
+    ``corrected``."""
+    d = gradient.shape[1]
+    for k in range(rows.shape[0]):
+        if not corrected[k]:
+            out[k] = 0.0
+            continue
+        f = flux[k]
+        u = rows[k] if f > 0.0 else cols[k]
+        sign = 1.0 if f > 0.0 else -1.0
+        value = saturation[u]
+        for a in range(d):
+            value += sign * gradient[u, a] * half[k, a]
+        out[k] = f * (table_lookup(value, table_s, table_f) - fraction[u])
 
 
 @numba.njit(cache=True)

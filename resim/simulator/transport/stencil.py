@@ -25,16 +25,14 @@ from .phase import csr_values
 class PairStencil:
     """Faces and gradients of the transport (built once per run).
 
-    rows, cols (P,) int64: the pairs, rows < cols; row_slot, col_slot (P,): the position of
-    the pair in its row's and its column's neighbour list; offsets (N+1,), neighbours (Q,),
-    coefficients (Q, d): each particle's face neighbours and gradient weights [1/m];
-    points (N, d) [m].
+    rows, cols (P,) int64: the pairs, rows < cols; half (P, d): (x_col - x_row) / 2 [m];
+    offsets (N+1,), neighbours (Q,), coefficients (Q, d): each particle's face neighbours
+    and gradient weights [1/m]; points (N, d) [m].
     """
 
     rows: np.ndarray
     cols: np.ndarray
-    row_slot: np.ndarray
-    col_slot: np.ndarray
+    half: np.ndarray
     offsets: np.ndarray
     neighbours: np.ndarray
     coefficients: np.ndarray
@@ -50,18 +48,20 @@ class PairStencil:
         csr_values(matrix.indptr, matrix.indices, matrix.data, self.rows, self.cols, out)
         return out
 
+    def limited_gradients(self, saturation):
+        """(psi_I G_I (N, d) [1/m]) the limited gradients of the module docstring."""
+        out = np.empty(self.points.shape)
+        limited_gradients(saturation, self.points, self.offsets, self.neighbours,
+                          self.coefficients, out)
+        return out
+
     def midpoint_values(self, saturation):
         """(S_row, S_col) (P,) the limited saturations of the module docstring at the pairs'
         midpoints, from the row's and from the column's particle."""
-        values = np.empty(self.neighbours.size)
-        limited_midpoint_values(saturation, self.points, self.offsets, self.neighbours,
-                                self.coefficients, values)
-        return values[self.row_slot], values[self.col_slot]
-
-    def net_outflow(self, flux):
-        """(N,) sum over the pairs of flux (P,) positive from rows to cols."""
-        n = self.n_particles
-        return np.bincount(self.rows, flux, n) - np.bincount(self.cols, flux, n)
+        gradient = self.limited_gradients(saturation)
+        rows, cols = self.rows, self.cols
+        return (saturation[rows] + np.einsum("pa,pa->p", gradient[rows], self.half),
+                saturation[cols] - np.einsum("pa,pa->p", gradient[cols], self.half))
 
 
 def pair_stencil(scheme, points):
@@ -75,41 +75,38 @@ def pair_stencil(scheme, points):
     offsets, neighbours, _ = scheme.stencil
     rows = faces.left.astype(np.int64)
     cols = faces.right.astype(np.int64)
-    n = offsets.size - 1
-    keys = np.repeat(np.arange(n, dtype=np.int64), np.diff(offsets)) * n + neighbours
-    row_slot = np.searchsorted(keys, rows * n + cols)
-    col_slot = np.searchsorted(keys, cols * n + rows)
-    return PairStencil(rows, cols, row_slot, col_slot, offsets, neighbours.astype(np.int64),
-                       scheme.gradient_coefficients, np.ascontiguousarray(points, float))
+    points = np.ascontiguousarray(points, float)
+    return PairStencil(rows, cols, 0.5 * (points[cols] - points[rows]), offsets,
+                       neighbours.astype(np.int64), scheme.gradient_coefficients, points)
 
 
 @numba.njit(cache=True)
-def limited_midpoint_values(saturation, points, offsets, neighbours, coefficients, out):
-    """out[slot] = S_I + psi_I G_I . (x_K - x_I) / 2 for every neighbour slot of every I."""
+def limited_gradients(saturation, points, offsets, neighbours, coefficients, out):
+    """out[I] = psi_I G_I (N, d): the least-squares gradient of every particle times its
+    Barth-Jespersen factor over its neighbours' midpoints."""
     n, d = points.shape
-    gradient = np.empty(d)
     for i in range(n):
         s = saturation[i]
         low = s
         high = s
-        gradient[:] = 0.0
+        for a in range(d):
+            out[i, a] = 0.0
         for slot in range(offsets[i], offsets[i + 1]):
             k = neighbours[slot]
             difference = saturation[k] - s
             low = min(low, saturation[k])
             high = max(high, saturation[k])
             for a in range(d):
-                gradient[a] += coefficients[slot, a] * difference
+                out[i, a] += coefficients[slot, a] * difference
         factor = 1.0
         for slot in range(offsets[i], offsets[i + 1]):
             k = neighbours[slot]
             change = 0.0
             for a in range(d):
-                change += 0.5 * gradient[a] * (points[k, a] - points[i, a])
-            out[slot] = change
+                change += 0.5 * out[i, a] * (points[k, a] - points[i, a])
             if change > 0.0:
                 factor = min(factor, (high - s) / change)
             elif change < 0.0:
                 factor = min(factor, (low - s) / change)
-        for slot in range(offsets[i], offsets[i + 1]):
-            out[slot] = s + factor * out[slot]
+        for a in range(d):
+            out[i, a] *= factor
