@@ -88,7 +88,7 @@ RECORD_VARIABLES = {
         "1", "water saturation at the start of the pressure interval in force (restart)"),
     "interval_upwind_pressure": _per_particle(
         "Pa", "pressure whose potentials set the phase upwind directions of the interval's "
-        "update (gravity, capillarity; restart)"),
+        "update (the phase-potential form; restart)"),
     "interval_well_cumulative_water": _per_well(
         "m3", "well cumulative surface water at the start of the pressure interval (restart)"),
     "interval_well_cumulative_oil": _per_well(
@@ -228,10 +228,12 @@ def check_time(time_seconds):
     return time_seconds
 
 
-def check_increasing(f, index, time_seconds):
+def check_increasing(times, index, time_seconds):
+    """times: the stored times (an array or a file's ``time`` variable) of records
+    0 .. index - 1."""
     if index == 0:
         return
-    last = float(f.variables["time"][index - 1])
+    last = float(times[index - 1])
     if not time_seconds > last:
         raise ValueError(f"report times must increase: time_seconds={time_seconds!r} s is not "
                          f"after the last record's {last!r} s")
@@ -245,6 +247,12 @@ def check_is_time_series(f, path):
 
 
 def complete_records(f):
-    times = np.asarray(f.variables["time"][:])
-    finite = np.flatnonzero(np.isfinite(times))
+    """Records of an open file (h5netcdf or h5py) up to its last with a finite time."""
+    return count_complete(f["time"][:])
+
+
+def count_complete(times):
+    """Records up to the last finite one of the stored ``times``: a record whose time is
+    NaN (the fill value) was interrupted before its time was written."""
+    finite = np.flatnonzero(np.isfinite(np.asarray(times)))
     return int(finite[-1]) + 1 if finite.size else 0
