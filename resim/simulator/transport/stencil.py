@@ -27,7 +27,8 @@ class PairStencil:
 
     rows, cols (P,) int64: the pairs, rows < cols; half (P, d): (x_col - x_row) / 2 [m];
     offsets (N+1,), neighbours (Q,), coefficients (Q, d): each particle's face neighbours
-    and gradient weights [1/m]; points (N, d) [m].
+    and gradient weights [1/m]; slot_half (Q, d): (x_K - x_I) / 2 of each neighbour slot
+    [m]; points (N, d) [m].
     """
 
     rows: np.ndarray
@@ -36,6 +37,7 @@ class PairStencil:
     offsets: np.ndarray
     neighbours: np.ndarray
     coefficients: np.ndarray
+    slot_half: np.ndarray
     points: np.ndarray
 
     @property
@@ -51,7 +53,7 @@ class PairStencil:
     def limited_gradients(self, saturation):
         """(psi_I G_I (N, d) [1/m]) the limited gradients of the module docstring."""
         out = np.empty(self.points.shape)
-        limited_gradients(saturation, self.points, self.offsets, self.neighbours,
+        limited_gradients(saturation, self.slot_half, self.offsets, self.neighbours,
                           self.coefficients, out)
         return out
 
@@ -76,37 +78,47 @@ def pair_stencil(scheme, points):
     rows = faces.left.astype(np.int64)
     cols = faces.right.astype(np.int64)
     points = np.ascontiguousarray(points, float)
-    return PairStencil(rows, cols, 0.5 * (points[cols] - points[rows]), offsets,
-                       neighbours.astype(np.int64), scheme.gradient_coefficients, points)
+    neighbours = neighbours.astype(np.int64)
+    owners = np.repeat(np.arange(offsets.size - 1), np.diff(offsets))
+    return PairStencil(rows, cols, 0.5 * (points[cols] - points[rows]), offsets, neighbours,
+                       scheme.gradient_coefficients,
+                       0.5 * (points[neighbours] - points[owners]), points)
 
 
 @numba.njit(cache=True)
-def limited_gradients(saturation, points, offsets, neighbours, coefficients, out):
-    """out[I] = psi_I G_I (N, d): the least-squares gradient of every particle times its
-    Barth-Jespersen factor over its neighbours' midpoints."""
-    n, d = points.shape
+def limited_gradients(saturation, half, offsets, neighbours, coefficients, out):
+    """out[I] = psi_I G_I (N, d), d <= 3: the least-squares gradient of every particle times
+    its Barth-Jespersen factor over its neighbours' midpoints (half (Q, d): the offset
+    (x_K - x_I) / 2 of each neighbour slot)."""
+    n, d = out.shape
     for i in range(n):
         s = saturation[i]
         low = s
         high = s
-        for a in range(d):
-            out[i, a] = 0.0
+        g0 = g1 = g2 = 0.0
         for slot in range(offsets[i], offsets[i + 1]):
-            k = neighbours[slot]
-            difference = saturation[k] - s
-            low = min(low, saturation[k])
-            high = max(high, saturation[k])
-            for a in range(d):
-                out[i, a] += coefficients[slot, a] * difference
+            value = saturation[neighbours[slot]]
+            difference = value - s
+            low = min(low, value)
+            high = max(high, value)
+            g0 += coefficients[slot, 0] * difference
+            if d > 1:
+                g1 += coefficients[slot, 1] * difference
+            if d > 2:
+                g2 += coefficients[slot, 2] * difference
         factor = 1.0
         for slot in range(offsets[i], offsets[i + 1]):
-            k = neighbours[slot]
-            change = 0.0
-            for a in range(d):
-                change += 0.5 * out[i, a] * (points[k, a] - points[i, a])
+            change = g0 * half[slot, 0]
+            if d > 1:
+                change += g1 * half[slot, 1]
+            if d > 2:
+                change += g2 * half[slot, 2]
             if change > 0.0:
                 factor = min(factor, (high - s) / change)
             elif change < 0.0:
                 factor = min(factor, (low - s) / change)
-        for a in range(d):
-            out[i, a] *= factor
+        out[i, 0] = factor * g0
+        if d > 1:
+            out[i, 1] = factor * g1
+        if d > 2:
+            out[i, 2] = factor * g2
