@@ -17,6 +17,9 @@ BENCHMARKS = ROOT / "benchmarks"
 
 SMOKE = {
     "pressure_scaling.py": (["--sizes", "21,31"], "Growth exponent of total time"),
+    "pressure_update_cost.py": (["--spacing", "60", "--end-pvi", "0.05"], "| assembly |"),
+    "pressure_updates.py": (["--spacing", "60", "--end-pvi", "0.1", "--tolerances", "0.02,0.1"],
+                            "| mobility_change |"),
     "impes_reference.py": (["--quick", "--no-darts"], "## Work-precision"),
     "effects_cost.py": (["--smoke"], "| pressure-dependence | with (newton) |"),
     "nonlinear_methods.py": (["--spacing", "60", "--end-pvi", "0.05"], "Newton / Picard"),
@@ -24,6 +27,8 @@ SMOKE = {
                                            "simulator)"),
     "fault_campaign.py": (["--quick", "--workdir", "{tmp}/work", "--output", "{tmp}/trials.csv"],
                           "0 neither fine nor a clear error"),
+    "output_cost.py": (["--spacing", "60", "--end-pvi", "0.2", "--report-every-pvi", "0.05",
+                        "--repeat", "1"], "| output share | ms per record |"),
 }
 
 
