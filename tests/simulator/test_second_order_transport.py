@@ -143,3 +143,30 @@ def test_shipped_cases_with_order_two_keep_bounds_and_water_balance(name):
     low, high = case.relperm.swc, 1.0 - case.relperm.sor
     assert saturation.min() >= low - 1e-10 and saturation.max() <= high + 1e-10
     assert np.abs(dataset["water_volume_balance_relative"].values).max() <= 1e-12
+
+
+def buckley_leverett_l1(order, spacing=2.0, report_pvi=0.25):
+    """L1 error (pore-volume weighted) of the shipped Buckley-Leverett channel at 0.25 PVI."""
+    from pathlib import Path
+
+    from resim.verification.buckley_leverett import buckley_leverett_profile
+
+    case = resim.load_case(Path(__file__).resolve().parents[2] / "cases" / "buckley_leverett.toml")
+    case.particles.spacing = spacing
+    case.numerics.transport_order = order
+    case.schedule.end_pvi = case.schedule.report_every_pvi = report_pvi
+    dataset = resim.run(case)
+    saturation = dataset["water_saturation"].values[-1]
+    pore = dataset["pore_volume"].values
+    length = float(case.model.geometry.upper[0] - case.model.geometry.lower[0])
+    exact = buckley_leverett_profile(case.relperm, case.fluid.water.viscosity,
+                                     case.fluid.oil.viscosity, case.initial.water_saturation,
+                                     dataset["x"].values / length / float(dataset["pvi"][-1]))
+    return float(pore @ np.abs(saturation - exact) / pore.sum())
+
+
+def test_order_two_halves_the_buckley_leverett_error_at_the_shipped_spacing():
+    first, second = buckley_leverett_l1(1), buckley_leverett_l1(2)
+    # measured at 2 m: 4.94e-3 and 2.34e-3 (ratio 2.11)
+    assert second < 0.5 * first
+    assert second < 2.6e-3
