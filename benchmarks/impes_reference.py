@@ -1118,7 +1118,7 @@ def main(argv=None):
     rows = []
     if not args.scaling_only:
         print(f"# reference runs to {END_PVI:g} PVI, reports every {args.report_every_pvi:g} PVI "
-              "(the pressure is updated at every report); per side resim, then open-DARTS")
+              "(reports force no pressure update); per side resim, then open-DARTS")
         results, darts_results, reference, missing = reference_runs(args, case, sides, length,
                                                                     orders_available)
         print_reference_sections(args, results, darts_results, reference, missing)
