@@ -21,7 +21,10 @@ integers as :data:`MISSING_INTEGER`.
 
 Crash safety: the file is opened, extended by one record, flushed and closed inside every
 append, so between appends it is a complete, closed file that any reader can open, and a
-crash (even ``kill -9``) loses nothing already written. The record's time is written last,
+crash (even ``kill -9``) loses nothing already written. Appends write HDF5 directly
+(:mod:`resim.io.record_append`: every time-extended dataset resized together, so the
+unlimited ``time`` dimension has one size for every reader); h5netcdf creates the file and
+reads it. The record's time is written last,
 so a record interrupted half-way has time NaN and is not counted; each record carries a
 CRC-32 of its values (``record_checksum``), so a record damaged on disk (e.g. zero-filled by
 a full filesystem) is recognised. Before an append, the room on disk is checked
@@ -56,10 +59,11 @@ from .file_errors import FileBusy, cause, is_lock_error, writing
 from .guard import FileIdentity, OutputError, check_room
 from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, FORMAT_VERSION, MISSING_INTEGER,
                      RATE_SIGN, RECORD_VARIABLES, STATIC_VARIABLES, TIME_SPEC, WELL_CONTROLS,
-                     WELL_SPEC, VariableSpec, check_global_attrs, check_increasing,
-                     check_is_time_series, check_particle_attrs, check_positions, check_record,
-                     check_time, check_variable_attrs, check_well_names, complete_records,
+                     WELL_SPEC, VariableSpec, check_global_attrs, check_is_time_series,
+                     check_particle_attrs, check_positions, check_record, check_time,
+                     check_variable_attrs, check_well_names, complete_records,
                      coordinate_spec, record_checksum)
+from .record_append import RAW_CHUNK_CACHE, RecordFile, SeriesLayout
 
 log = logging.getLogger("resim")
 
@@ -130,6 +134,7 @@ class TimeSeriesWriter:
         self.written = n_records
         self.pending = []
         self.last_time = None
+        self._layout = None         # the file's time-extended datasets, read at a write
         self._identity = FileIdentity.of(path)
         self._record_bytes = 8 * (len(RECORD_VARIABLES) + 2 +
                                   sum(n_particles if "particle" in spec.dimensions else
@@ -206,20 +211,16 @@ class TimeSeriesWriter:
         self._identity.check(self.path, f"{self.written} records")
         check_room(self.path, self._record_bytes * len(self.pending))
         with writing(self.path, f"record {self.written}"), \
-                _open(self.path, "a", locking) as f:
-            index = complete_records(f)     # overwrites a record interrupted half-way
+                _open(self.path, "a", locking, raw=True) as f:
+            if self._layout is None:
+                self._layout = SeriesLayout.of(f)
+            series = RecordFile(f, self._layout)    # an interrupted record is overwritten
             while self.pending:
                 time_seconds, values = self.pending[0]
-                check_increasing(f, index, time_seconds)
-                f.resize_dimension("time", index + 1)
-                for name, value in values.items():
-                    f.variables[name][index, ...] = value
-                f.variables["record_checksum"][index] = record_checksum(time_seconds, values)
-                f.variables["time"][index] = time_seconds
+                series.append(time_seconds, values, record_checksum(time_seconds, values))
                 f.flush()
                 self.pending.pop(0)
-                index += 1
-                self.written = index
+                self.written = series.n_complete
         self._identity = FileIdentity.of(self.path)
 
 
@@ -236,9 +237,9 @@ def set_attributes(path, delays=RETRY_DELAYS, **attrs):
             clock.sleep(delay)
 
 
-def _open(path, mode, locking=True):
-    """An h5netcdf file, with the usual causes named when it cannot be opened (locking
-    False: without HDF5's file lock)."""
+def _open(path, mode, locking=True, raw=False):
+    """An h5netcdf file (``raw``: the h5py file under it), with the usual causes named when
+    it cannot be opened (locking False: without HDF5's file lock)."""
     if mode == "r" and not os.path.exists(path):
         raise FileNotFoundError(f"no output file at {path!s}")
     if mode != "r" and not os.path.exists(path):
@@ -247,8 +248,10 @@ def _open(path, mode, locking=True):
         raise OutputError(f"output {path!s} is not writable (permissions); make it writable or "
                           "choose another output")
     try:
-        return h5netcdf.File(path, mode) if locking else \
-            h5netcdf.File(path, mode, locking=False)
+        options = {} if locking else {"locking": False}
+        if raw:
+            return h5py.File(path, mode, rdcc_nbytes=RAW_CHUNK_CACHE, **options)
+        return h5netcdf.File(path, mode, **options)
     except OSError as error:
         if is_lock_error(error):
             if mode == "r":

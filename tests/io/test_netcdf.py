@@ -160,3 +160,70 @@ def test_an_interrupted_append_is_ignored_and_overwritten(tmp_path):
     writer.append(2 * DAY, record(2))
     dataset = open_results(path)
     assert dataset.sizes["time"] == 3 and dataset["time"].values[-1] == 2 * DAY
+
+
+def time_extended_lengths(path):
+    """Length along ``time`` of every dataset that extends along it, as HDF5 stores them."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return {name: dataset.shape[0] for name, dataset in f.items()
+                if isinstance(dataset, h5py.Dataset) and dataset.maxshape[:1] == (None,)}
+
+
+def test_every_record_variable_has_the_time_dimensions_length(tmp_path):
+    """Appends write HDF5 directly: every time-extended dataset (record variables, checksum,
+    the time scale) is resized together, so the unlimited dimension's size is the same for
+    netCDF-4 readers (the longest variable), h5netcdf and xarray (the scale)."""
+    import h5netcdf
+
+    path = tmp_path / "run.nc"
+    writer = make_writer(path)
+    for k in range(4):
+        writer.append(k * DAY, record(k))
+    lengths = time_extended_lengths(path)
+    assert set(lengths) == {*RECORD_VARIABLES, "record_checksum", "time"}
+    assert set(lengths.values()) == {4}
+    with h5netcdf.File(path, "r") as f:
+        assert f.dimensions["time"].size == 4 and f.dimensions["time"].isunlimited()
+    assert open_results(path).sizes["time"] == 4
+
+
+def test_an_append_interrupted_after_extending_every_variable_is_cut_back(tmp_path):
+    import h5py
+
+    path = tmp_path / "run.nc"
+    writer = make_writer(path)
+    writer.append(0.0, record(0))
+    writer.append(DAY, record(1))
+    with h5py.File(path, "a") as f:      # killed after extending by three, before the times
+        for name in time_extended_lengths(path):
+            f[name].resize(5, axis=0)
+    writer = TimeSeriesWriter.reopen(path)
+    assert writer.n_records == 2
+    writer.append(2 * DAY, record(2))
+    assert set(time_extended_lengths(path).values()) == {3}
+    time, state, n_records = read_last_state(path)          # checksum verified
+    assert (time, n_records) == (2 * DAY, 3)
+    assert np.allclose(state["pressure"], record(2)["pressure"])
+    with pytest.raises(ValueError, match="report times must increase"):
+        writer.append(DAY, record(3))
+    assert writer.n_records == 3
+
+
+def test_records_pending_behind_a_reader_are_written_in_one_open_in_order(tmp_path):
+    path = tmp_path / "run.nc"
+    writer = make_writer(path)
+    writer.pending = [(k * DAY, writer_values(k)) for k in range(3)]
+    writer.last_time = 2 * DAY
+    assert writer.flush(delays=())
+    assert writer.written == 3 and writer.pending == []
+    dataset = open_results(path)
+    assert np.allclose(dataset["time"].values, [0, DAY, 2 * DAY])
+    assert np.allclose(dataset["water_saturation"].values[:, 0], [0.0, 0.1, 0.2])
+
+
+def writer_values(k):
+    from resim.io.layout import check_record
+
+    return check_record(record(k), N_PARTICLES, len(WELLS))
