@@ -32,8 +32,9 @@ import scipy.sparse as sp
 
 from ..faces import virtual_faces
 from ..small_linalg import symmetric_inverse_small
-from ..reconstruction import face_stencils, gradient_coefficients, tensor_gradients
+from ..reconstruction import face_stencils, gradient_coefficients
 from .base import Scheme
+from .face_fill import changed_faces, fill_faces, flux_positions, particle_terms
 from .face_patterns import diagonal_positions, flux_pattern, system_pattern
 from .pair_means import SMOOTH_CONTRAST, normalised_inverses, pair_contrast, tensor_pair_mean
 
@@ -48,6 +49,17 @@ class _Jumps:
     coefficients: np.ndarray
     smooth: np.ndarray
     side_weights: np.ndarray
+
+
+@dataclass
+class _LastFill:
+    """The flux values (nnz_F,) and tau (F,) of the last fill, the tensor field (N, d, d) they
+    are for and the :class:`_Jumps` they used: what a refill starts from."""
+
+    jumps: _Jumps
+    tensor: np.ndarray
+    data: np.ndarray
+    tau: np.ndarray
 
 
 class ConservativeScheme(Scheme):
@@ -85,8 +97,11 @@ class ConservativeScheme(Scheme):
         self.indptr, self.indices, self.left_position, self.right_position = system_pattern(
             n, self.faces.left, self.faces.right, self.flux_indptr, self.flux_indices)
         self.diagonal_position = diagonal_positions(self.indptr, self.indices)
+        self._flux_positions = flux_positions(self.faces.left, self.faces.right, offsets,
+                                              neighbours, self.flux_indptr, self.flux_indices)
         self.fallback = np.zeros(n, bool)
         self._jump_cache = None
+        self._last_fill = None
 
     @property
     def side_area(self):
@@ -117,20 +132,39 @@ class ConservativeScheme(Scheme):
 
     def flux_parts(self, tensor, material=None):
         """(flux data (nnz_F,) of :meth:`flux_data`, tau (F,)): with the two-point coefficient
-        of every face, so that F = tau (p_a - p_b) + (the gradient correction)."""
+        of every face, so that F = tau (p_a - p_b) + (the gradient correction).
+
+        The values of the last call are kept: a call with the same material (the same array,
+        so the same jumps) refills only the faces whose tensor values changed
+        (:mod:`resim.meshless.schemes.face_fill`), with the same result, bit for bit, as a
+        full fill. The arrays returned are the caller's."""
         tensor = np.ascontiguousarray(tensor, dtype=float)
         jumps = self._jumps(tensor if material is None else material)
         offsets, neighbours, _ = self.stencil
-        scales, inverses = normalised_inverses(tensor)
-        gradient = tensor_gradients(offsets, neighbours, self._coefficients, tensor)
         faces = self.faces
-        data = np.zeros(self.flux_indices.size)
-        tau = np.empty(faces.n_faces)
-        _fill_fluxes(self.cloud.points, faces.left, faces.right, faces.area, faces.centroid,
-                     tensor, scales, inverses, self.cloud.interface, gradient, jumps.smooth,
-                     jumps.side_weights, offsets, neighbours, jumps.coefficients,
-                     self.flux_indptr, self.flux_indices, data, tau)
-        return data, tau
+        last = self._last_fill
+        if last is None or last.jumps is not jumps or last.tensor.shape != tensor.shape:
+            last = _LastFill(jumps, tensor.copy(), np.zeros(self.flux_indices.size),
+                             np.zeros(faces.n_faces))
+            self._last_fill = last
+            refill = np.arange(faces.n_faces)
+            needed = np.ones(tensor.shape[0], dtype=np.bool_)
+        else:
+            refill, needed = changed_faces(last.tensor, tensor, offsets, neighbours, faces.left,
+                                           faces.right)
+        try:
+            scales, inverses, gradient = particle_terms(tensor, needed, offsets, neighbours,
+                                                        self._coefficients)
+            fill_faces(refill, self.cloud.points, faces.left, faces.right, faces.area,
+                       faces.centroid, tensor, scales, inverses, self.cloud.interface, gradient,
+                       jumps.smooth, jumps.side_weights, offsets, neighbours,
+                       jumps.coefficients, self.flux_indptr, *self._flux_positions, last.data,
+                       last.tau)
+            last.tensor[...] = tensor
+        except BaseException:
+            self._last_fill = None            # half refilled: the next call fills everything
+            raise
+        return last.data.copy(), last.tau.copy()
 
     def _jumps(self, material):
         """:class:`_Jumps` of a material field (N, d, d), kept for the last array seen."""
@@ -218,58 +252,6 @@ def _smooth_particles(offsets, neighbours, tensor, scales, inverses, interface):
 
 
 @numba.njit(cache=True)
-def _fill_fluxes(points, left, right, area, centroid, tensor, scales, inverses, interface,
-                 gradient, smooth, side_weights, offsets, neighbours, coefficients, indptr,
-                 indices, data, tau_out):
-    """Write every face's outflow coefficients into its row of the flux matrix, and its
-    two-point coefficient into ``tau_out``."""
-    d = points.shape[1]
-    pair = np.empty((d, d))
-    shift = np.empty((d, d))
-    t = np.empty(d)
-    r = np.empty(d)
-    perp = np.empty(d)
-    for f in range(left.shape[0]):
-        a, b = left[f], right[f]
-        tensor_pair_mean(tensor, scales, inverses, interface, a, b, pair)
-        if smooth[a] and smooth[b]:
-            _move_to_centroid(points, centroid, gradient, a, b, f, pair, shift)
-        normal_distance = 0.0
-        for u in range(d):
-            r[u] = points[b, u] - points[a, u]
-            normal_distance += area[f, u] * r[u]
-            value = 0.0
-            for v in range(d):
-                value += pair[u, v] * area[f, v]
-            t[u] = value
-        tau = 0.0
-        for u in range(d):
-            tau += t[u] * area[f, u]
-        tau /= normal_distance
-        tau_out[f] = tau
-        for u in range(d):
-            perp[u] = t[u] - tau * r[u]
-        start, stop = indptr[f], indptr[f + 1]
-        row = indices[start:stop]
-        data[start + np.searchsorted(row, b)] -= tau
-        data[start + np.searchsorted(row, a)] += tau
-        for side in range(2):
-            owner = a if side == 0 else b
-            weight = side_weights[f, side]
-            if weight == 0.0:
-                continue
-            total = 0.0
-            for slot in range(offsets[owner], offsets[owner + 1]):
-                value = 0.0
-                for u in range(d):
-                    value += perp[u] * coefficients[slot, u]
-                value *= weight
-                data[start + np.searchsorted(row, neighbours[slot])] -= value
-                total += value
-            data[start + np.searchsorted(row, owner)] += total
-
-
-@numba.njit(cache=True)
 def _two_point(points, left, right, area, tensor, scales, inverses, interface):
     """(F,) tau = A . M_s A / (A . r) of every face (M_s the pair tensor, not moved)."""
     d = points.shape[1]
@@ -288,37 +270,6 @@ def _two_point(points, left, right, area, tensor, scales, inverses, interface):
             quadratic += value * area[f, u]
         out[f] = quadratic / normal_distance
     return out
-
-
-CENTROID_SHIFT_LIMIT = 0.5
-"""Largest relative change (Frobenius) of a face tensor by its move to the centroid: a
-linear M on a reasonable cloud moves it by a few per cent; a steep front is cut back
-(continuously) so that the face tensor stays positive definite."""
-
-
-@numba.njit(cache=True)
-def _move_to_centroid(points, centroid, gradient, a, b, f, pair, shift):
-    """Add to the face tensor ``pair`` (d, d) the mean gradient of M times the offset of the
-    face centroid from the pair midpoint, scaled down to CENTROID_SHIFT_LIMIT if larger."""
-    d = points.shape[1]
-    shift[:, :] = 0.0
-    for c in range(d):
-        offset = centroid[f, c] - 0.5 * (points[a, c] + points[b, c])
-        for u in range(d):
-            for v in range(d):
-                shift[u, v] += 0.5 * (gradient[a, c, u, v] + gradient[b, c, u, v]) * offset
-    size = 0.0
-    change = 0.0
-    for u in range(d):
-        for v in range(d):
-            size += pair[u, v] * pair[u, v]
-            change += shift[u, v] * shift[u, v]
-    scale = 1.0
-    if change > CENTROID_SHIFT_LIMIT * CENTROID_SHIFT_LIMIT * size:
-        scale = CENTROID_SHIFT_LIMIT * np.sqrt(size / change)
-    for u in range(d):
-        for v in range(d):
-            pair[u, v] += scale * shift[u, v]
 
 
 @numba.njit(cache=True)

@@ -33,15 +33,22 @@ def normalised_inverses(tensor):
     inverses = np.empty((n, d, d))
     work = np.empty((d, d))
     for i in range(n):
-        trace = 0.0
-        for a in range(d):
-            trace += tensor[i, a, a]
-        scales[i] = trace
-        for a in range(d):
-            for b in range(d):
-                work[a, b] = tensor[i, a, b] / trace
-        symmetric_inverse_small(work, inverses[i])
+        normalised_inverse(tensor, i, scales, inverses, work)
     return scales, inverses
+
+
+@numba.njit(cache=True)
+def normalised_inverse(tensor, i, scales, inverses, work):
+    """scales[i] and inverses[i] of :func:`normalised_inverses` for particle i (work (d, d))."""
+    d = tensor.shape[1]
+    trace = 0.0
+    for a in range(d):
+        trace += tensor[i, a, a]
+    scales[i] = trace
+    for a in range(d):
+        for b in range(d):
+            work[a, b] = tensor[i, a, b] / trace
+    symmetric_inverse_small(work, inverses[i])
 
 
 SMOOTH_CONTRAST = 2.0
