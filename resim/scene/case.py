@@ -86,7 +86,7 @@ class Numerics:
     scheme: a linear scheme of resim.meshless.schemes.SCHEMES or "default"; cfl: transport
     step fraction of the stable step; saturation_change: largest |dSw| between pressure
     updates at any particle; mobility_change: largest relative change of the total mobility
-    between them, in the pore-volume weighted mean or at a well's connection (None: no
+    between them, in the pore-volume weighted mean or as a well's rate feels it (None: no
     limit; see resim.simulator.stepper.mobility_change); pressure_interval [s]: longest
     time between them (None = no limit);
     linear_solver: a name in resim.pressure.linear_solvers.SOLVERS; min_step, max_step [s];
@@ -105,7 +105,7 @@ class Numerics:
     max_step: float | None = None
     transport: str = "local-implicit"
     transport_order: int = 1
-    mobility_change: float | None = 0.05
+    mobility_change: float | None = 0.02
 
     def validate(self, effects, mode, where="numerics"):
         """Ranges and names, then the rules of every effect in ``effects`` (names)."""

@@ -58,6 +58,8 @@ class Setup:
     recovery_solver: object = None
     pressure_level: float = 0.0   # [Pa] a closed reservoir's mean level: the simulator's pressure
                                   # is its departure from it; records add it back
+    well_sensitivity: np.ndarray | None = None   # (W, N) weights, rows summing to one: how a
+                                  # well's rate feels a mobility change (stepper.mobility_change)
     stencil: object = None        # resim.simulator.transport.stencil.PairStencil (order 2 only)
 
     @property
@@ -121,7 +123,21 @@ def build_setup(case):
                  effects, pairs, initial_pressure,
                  ReusedPreconditioner(method, CONSERVATIVE_PRESSURE_TOLERANCE
                                       if system.conservative else PRESSURE_TOLERANCE),
-                 ReusedPreconditioner(method, RECOVERY_TOLERANCE), level, stencil)
+                 ReusedPreconditioner(method, RECOVERY_TOLERANCE), level, stencil=stencil,
+                 well_sensitivity=well_sensitivity(wells, cloud, bulk)
+                 if case.mode != "pressure" else None)
+
+
+def well_sensitivity(wells, cloud, bulk_volume):
+    """(W, N) weights V_I / max(r_I, h)^2 about each well (r the distance to its position, h
+    the spacing), normalised per well, or None without wells: a BHP well's rate goes with
+    the integral of dr / (r lambda), so each decade of distance from it counts alike."""
+    if not wells:
+        return None
+    positions = np.array([np.asarray(well.spec.position, dtype=float) for well in wells])
+    distance = np.linalg.norm(cloud.points[None, :, :] - positions[:, None, :], axis=2)
+    weights = bulk_volume[None, :] / np.maximum(distance, cloud.spacing) ** 2
+    return weights / weights.sum(axis=1, keepdims=True)
 
 
 def _closed_level(case, cloud, effects, saturation, volumes):

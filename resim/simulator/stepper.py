@@ -5,7 +5,7 @@ One *interval* starts with a pressure update at the current saturation
 (:mod:`resim.simulator.interval`) and then advances the saturation by explicit sub-steps
 under the step limit of every active effect, until the total mobility has changed by more
 than ``numerics.mobility_change`` (:func:`mobility_change`: relative, in the pore-volume
-weighted mean or at a well's connection) or the saturation by more than
+weighted mean or as a well's rate feels it) or the saturation by more than
 ``numerics.saturation_change`` at a particle since the update, or
 ``numerics.pressure_interval`` has passed.
 
@@ -246,15 +246,15 @@ def _update_due(setup, interval, state, start_mobility):
 
 def mobility_change(setup, start_mobility, saturation):
     """The change of the total mobility (N,) since ``start_mobility`` (N,) [1/(Pa s)] that
-    ``numerics.mobility_change`` bounds: the larger of its pore-volume weighted mean
-    relative change and the relative change of any well's connection mobility
-    sum_c w_c lambda_c (a front reaching a producer moves its rate at once)."""
+    ``numerics.mobility_change`` bounds: the larger of its pore-volume weighted mean relative
+    change and, for every well, its mean weighted as the well's rate feels it
+    (:attr:`~resim.simulator.setup.Setup.well_sensitivity`: V / r^2 about the well, each
+    decade of distance counting alike, as in the radial inflow p(r) ~ ln r / lambda)."""
     total = setup.mobility.total(saturation)
     relative = np.abs(total - start_mobility) / start_mobility
     change = float(setup.pore_volume @ relative) / setup.total_pore_volume
-    for well in setup.wells:
-        before = float(well.weights @ start_mobility[well.particles])
-        change = max(change, abs(float(well.weights @ total[well.particles]) - before) / before)
+    if setup.well_sensitivity is not None:
+        change = max(change, float((setup.well_sensitivity @ relative).max()))
     return change
 
 
