@@ -96,9 +96,8 @@ def run_intervals(setup, state, on_report, timers, progress=None, stops=NEVER, w
 
 
 def _run_intervals(setup, state, on_report, timers, progress, stops):
-    start = clock.perf_counter()
-    interval = pressure_interval(setup, state, consistent=True)
-    timers.pressure += clock.perf_counter() - start
+    """The loop of a time-dependent run, whose transport lands on the report times."""
+    interval = _timed_interval(setup, state, timers, consistent=True)
     if state.reports == 0:
         _report(state, interval, on_report)
     while True:
@@ -115,20 +114,12 @@ def _run_intervals(setup, state, on_report, timers, progress, stops):
             if interval.pressure_rate is not None:
                 state.pressure = interval.pressure_at(state.time)
             try:
-                start = clock.perf_counter()
-                interval = pressure_interval(setup, state, consistent=reached)
-                timers.pressure += clock.perf_counter() - start
+                interval = _timed_interval(setup, state, timers, consistent=reached)
                 break
             except SimulationError:
                 raise
             except (LinearSolverError, FloatingPointError, RuntimeError) as error:
-                limit = 0.5 * (state.time - saved.time)
-                timers.failures.append((state.time, limit, -1))
-                log.warning("pressure update at t = %.6g s failed (%s); retrying the interval "
-                            "with %.4g s", state.time, error, limit)
-                if limit < setup.case.numerics.min_step:
-                    raise SimulationError(f"pressure update failed at t = {state.time:.6g} s: "
-                                          f"{error}") from error
+                limit = _retry_length(setup, state, saved, timers, error)
                 state = state.retried_from(saved)
         if progress is not None:
             progress(state, interval)
@@ -315,50 +306,22 @@ def _report(state, interval, on_report):
 
 def advance_to(setup, state, interval, target_time, timers, stops=NEVER):
     """Advance the saturation to ``target_time`` [s] or until a pressure update is due (or
-    a stop is requested: :class:`RunInterrupted` after the sub-step).
+    a stop is requested: :class:`RunInterrupted` after the sub-step): the transport of a
+    time-dependent run, which lands on its report times.
 
     Returns True when the target was reached (False: the saturation changed by more than
     ``numerics.saturation_change`` or the pressure interval is over).
     """
     numerics = setup.case.numerics
     max_step = numerics.max_step or np.inf
-    low, high = setup.saturation_bounds()
-    varying = setup.effects.saturation_dependent_limit
-    transport = interval.transport
+    landing = target_time < interval.end_time
     while state.time < target_time:
-        stable, name = interval.stable_step, interval.limiting_effect
-        if varying:
-            stable, _, name = step_limit(setup, interval, state.saturation)
-            interval.limiting_effect = name
+        stable = _stable_step(setup, interval, state)
         dt = min(stable, max_step, target_time - state.time)
-        mobilities = setup.mobility.phases(state.saturation)
-        explicit_fraction = mobilities[0] / (mobilities[0] + mobilities[1])
-        while True:
-            step = transport.advance(state.saturation, mobilities, explicit_fraction, dt)
-            saturation = step.saturation
-            bad = ~np.isfinite(saturation) | (saturation < low) | (saturation > high)
-            if not bad.any():
-                break
-            particle = int(np.flatnonzero(bad)[0])
-            timers.failures.append((state.time, dt, particle))
-            log.warning("transport step %.4g s at t = %.6g s failed at particle %d "
-                        "(S = %.12g); retrying with half the step", dt, state.time, particle,
-                        saturation[particle])
-            dt *= 0.5
-            if dt < numerics.min_step:
-                raise SimulationError(
-                    f"transport step fell below the minimum {numerics.min_step:g} s at "
-                    f"t = {state.time:.6g} s; limiting particle {particle} at "
-                    f"{setup.cloud.points[particle].tolist()}")
-        limited = name if dt >= stable * (1 - 1e-12) else \
-            (StepLimit.MAX_STEP if dt >= max_step * (1 - 1e-12) else
-             StepLimit.PRESSURE_STEP if target_time >= interval.end_time else StepLimit.REPORT)
-        state.limit_counts[limited] = state.limit_counts.get(limited, 0) + 1
-        _accumulate(setup, state, interval, step, dt)
-        state.saturation = saturation
-        state.time = state.time + dt if target_time - state.time > dt else target_time
-        state.steps += 1
-        _check_stop(stops, state, interval)
+        to_target = dt == target_time - state.time
+        if take_step(setup, state, interval, dt, stable, setup.mobility.phases(state.saturation),
+                     timers, stops, landing) and to_target:
+            state.time = target_time
         change = np.abs(state.saturation - interval.start_saturation).max()
         if change > numerics.saturation_change and state.time < target_time:
             return False
