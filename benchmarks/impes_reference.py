@@ -72,7 +72,7 @@ ERROR_FLOOR = 1e-5             # errors below this count as this (log-log interp
 # injector particle, dt ~ phi h^2 H / (q f'_max), so end_pvi ~ h^2 keeps the number of
 # transport steps about the same at every size (~60 explicit, ~10 local-implicit).
 SCALING_PVI_PER_M2 = 5e-5
-SCALING_REPORTS = 3            # reports in the short run -> at least 4 pressure updates
+SCALING_REPORTS = 3            # reports in the short run (they force no pressure update)
 SCALING_WELL_RADIUS = 0.01     # [m]: the case's 0.1 m exceeds the Peaceman equivalent radius
 #                                (0.08 x spacing) below 1.25 m spacing; used at every scaling size
 
@@ -1063,7 +1063,7 @@ def print_reference_sections(args, results, darts_results, reference, missing):
 def scaling_runs(args):
     scaling = []
     print(f"# scaling runs: end_pvi = {SCALING_PVI_PER_M2:g} * spacing^2, "
-          f"{SCALING_REPORTS} reports (pressure updated at each), well radius "
+          f"{SCALING_REPORTS} reports, well radius "
           f"{SCALING_WELL_RADIUS:g} m, the case's transport order")
     for spacing in args.scaling_spacings or SCALING_SPACINGS:
         for transport in transports_of(args.scaling_transport):
