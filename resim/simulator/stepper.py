@@ -113,14 +113,11 @@ def _run_intervals(setup, state, on_report, timers, progress, stops):
             reached = reached and state.time >= target
             if interval.pressure_rate is not None:
                 state.pressure = interval.pressure_at(state.time)
-            try:
-                interval = _timed_interval(setup, state, timers, consistent=reached)
+            updated, limit = _next_interval(setup, state, saved, timers, consistent=reached)
+            if updated is not None:
+                interval = updated
                 break
-            except SimulationError:
-                raise
-            except (LinearSolverError, FloatingPointError, RuntimeError) as error:
-                limit = _retry_length(setup, state, saved, timers, error)
-                state = state.retried_from(saved)
+            state = state.retried_from(saved)
         if progress is not None:
             progress(state, interval)
         if reached:
@@ -147,14 +144,11 @@ def _run_free(setup, state, on_report, timers, progress, stops, written):
             timers.transport += clock.perf_counter() - start - (timers.output - output)
             if final is not None:
                 return final
-            try:
-                interval = _timed_interval(setup, state, timers)
+            updated, limit = _next_interval(setup, state, saved, timers)
+            if updated is not None:
+                interval = updated
                 break
-            except SimulationError:
-                raise
-            except (LinearSolverError, FloatingPointError, RuntimeError) as error:
-                limit = _retry_length(setup, state, saved, timers, error)
-                state = state.retried_from(saved)
+            state = state.retried_from(saved)
         if progress is not None:
             progress(state, interval)
         _check_stop(stops, state, interval)
@@ -165,6 +159,17 @@ def _timed_interval(setup, state, timers, consistent=False):
     interval = pressure_interval(setup, state, consistent)
     timers.pressure += clock.perf_counter() - start
     return interval
+
+
+def _next_interval(setup, state, saved, timers, consistent=False):
+    """(the next interval, inf) after a pressure update at ``state``, or (None, the length
+    [s] to retry the interval from ``saved`` with) when the update failed."""
+    try:
+        return _timed_interval(setup, state, timers, consistent), np.inf
+    except SimulationError:
+        raise
+    except (LinearSolverError, FloatingPointError, RuntimeError) as error:
+        return None, _retry_length(setup, state, saved, timers, error)
 
 
 def _retry_length(setup, state, saved, timers, error):
