@@ -14,8 +14,8 @@ carries the run's fingerprint (:mod:`resim.simulator.fingerprint`) and its statu
 (``running`` until it ends ``complete``, ``stopped`` by a signal or ``failed``), which
 ``restart`` checks. SIGINT and SIGTERM stop the run at the next safe point with every record
 computed so far written (the work since the last report is not: a restart from the last
-record then reproduces the continuous run exactly), and :class:`RunInterrupted` says where it
-stopped.
+record retraces its interval and reproduces the continuous run, to the pressure solve's
+tolerance), and :class:`RunInterrupted` says where it stopped.
 """
 
 import logging
