@@ -58,6 +58,18 @@ def next_target(setup, state, injection_rate, after=None):
     return target, is_end
 
 
+def end_time(setup, state, injection_rate):
+    """[s] the time of the end of the schedule (``end``, or ``end_pvi`` at the water entering
+    now, injection_rate [m^3/s]); inf when neither can be reached."""
+    schedule = setup.case.schedule
+    if schedule.end:
+        return float(schedule.end)
+    if schedule.end_pvi and injection_rate > 0:
+        return state.time + (schedule.end_pvi - pvi(setup, state)) * \
+            setup.total_pore_volume / injection_rate
+    return np.inf
+
+
 SLIVER = 0.25
 """A pressure step that would leave less than this fraction of itself before the next report
 or the end is split into two even ones instead: a sliver step of seconds stores pressure

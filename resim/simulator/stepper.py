@@ -40,7 +40,7 @@ from .errors import SimulationError
 from .interrupts import NEVER, RunInterrupted
 from .interval import build_interval, step_limit
 from .pressure_update import update_pressure
-from .schedule import next_target
+from .schedule import end_time, next_target
 from .wells import phase_rates
 
 log = logging.getLogger("resim")
@@ -194,7 +194,9 @@ def _advance_free(setup, state, interval, until, timers, stops, on_report, writt
         target, is_end = next_target(setup, state, interval.injection_rate, after=written)
         mobilities = setup.mobility.phases(state.saturation)
         stable = _stable_step(setup, interval, state)
-        dt = min(stable, max_step, until - state.time)
+        # a reservoir at rest has no step limit: its step ends at the end of the run
+        dt = min(stable, max_step, until - state.time,
+                 max(end_time(setup, state, interval.injection_rate) - state.time, 0.0))
         if state.time + dt >= target:
             side = _landed(setup, state, interval, target, stable, mobilities, timers)
             _report(side, interval, on_report)

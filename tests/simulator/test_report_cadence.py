@@ -38,3 +38,17 @@ def test_results_are_independent_of_the_report_cadence_to_round_off(name, settin
         a, b = common[variable].values, coarse[variable].values
         # measured: identical (0.0 difference)
         assert np.abs(a - b).max() <= 1e-11 * max(np.abs(b).max(), 1e-300), variable
+
+
+def test_a_reservoir_at_rest_runs_to_its_end_in_one_step():
+    # no flow (a pressure face only): no step limit. The step is bounded by the end of the
+    # run, not by the reports; before that bound the last record was at t = 4.2e16 s
+    case = resim.load_case(CASES_DIR / "buckley_leverett.toml")
+    case.boundary = [face for face in case.boundary if face.type == "pressure"]
+    case.schedule.end_pvi = case.schedule.report_every_pvi = None
+    case.schedule.end, case.schedule.report_every = 10 * 86400.0, 5 * 86400.0
+    dataset, summary = resim.run(case, return_summary=True)
+    assert dataset["time"].values.tolist() == [0.0, 5 * 86400.0, 10 * 86400.0]
+    assert summary.steps == 1
+    saturation = dataset["water_saturation"].values
+    assert np.array_equal(saturation[-1], saturation[0])
