@@ -1,12 +1,21 @@
 """Units at the edge: scene and model values to SI floats, read from checked tables.
 
 A value in a scene or model file is either a number, taken as already SI, or a
-string with units such as ``"100 mD"``, ``"5 cP"``, ``"200 bar"``,
-``"500 m3/day"``, ``"30 day"``, ``"40 deg"`` or ``"1000 kg/m3"``, parsed by one
-module-level pint registry :data:`UNITS`. Two spellings common in reservoir
-engineering are read the reservoir way: ``mD`` is the millidarcy (pint alone reads
-it as the milli-debye) and ``D`` the darcy; a digit after a unit name is a power
-(``m3`` = m**3, ``m2`` = m**2).
+string of one number and a unit such as ``"100 mD"``, ``"5 cP"``, ``"200 bar"``,
+``"500 m3/day"``, ``"30 day"``, ``"40 deg"`` or ``"1000 kg/m3"``, the unit parsed by
+one module-level pint registry :data:`UNITS` (the string is checked to be a number and a
+unit expression first: pint would evaluate any arithmetic, ``"9**9**9 m3/day"`` for
+hours). The reservoir engineers' spellings are read their way: ``mD``/``md`` is the
+millidarcy (pint alone reads them as the milli-debye and the milliday), ``D`` the darcy,
+``cp`` the centipoise (pint: the cup); a digit after a unit name is a power (``m3`` =
+m**3, ``m2`` = m**2). Oilfield units: ``bbl`` = ``barrel`` = ``STB`` = 42 US gallons =
+0.158987294928 m**3 (pint's barrel is 31.5 gallons), ``Mstb``, ``MMstb``; ``scf`` = 1 ft**3
+at standard conditions, ``Mscf`` = 1e3 scf, ``MMscf`` = 1e6 scf (M is the Roman thousand,
+not mega); ``psia`` = psi and ``psig`` = psi above the standard atmosphere (14.6959 psi =
+101325 Pa, :data:`resim.constants.STANDARD_ATMOSPHERE`). Surface volumes (STB, scf) are
+taken as volumes; resim's fluids have no formation volume factors, so a surface rate is a
+reservoir rate. An angle is refused where a dimensionless number is meant (pint counts a
+degree as dimensionless: ``porosity = "20 deg"`` would be 0.349).
 
 Each value is checked against one of the named :data:`DIMENSIONS`; a string pint
 cannot read, or of another dimension, raises ValueError naming the key.
@@ -26,15 +35,40 @@ import numpy as np
 import pint
 
 
+from ..constants import STANDARD_ATMOSPHERE
+
+
 def _reservoir_spellings(text):
-    """Rewrite ``mD``/``D`` as millidarcy/darcy and ``m3`` as ``m**3`` before pint parses."""
-    text = re.sub(r"(?<![\w.])mD(?!\w)", "millidarcy", text)
+    """Rewrite ``mD``/``md``/``D``/``cp`` as millidarcy/darcy/centipoise and ``m3`` as
+    ``m**3`` before pint parses."""
+    text = re.sub(r"(?<![\w.])m[Dd](?!\w)", "millidarcy", text)
     text = re.sub(r"(?<![\w.])D(?!\w)", "darcy", text)
+    text = re.sub(r"(?<![\w.])cp(?!\w)", "centipoise", text)
     return re.sub(r"\b([A-Za-z]+)([23])\b", r"\1**\2", text)
 
 
-UNITS = pint.UnitRegistry(preprocessors=[_reservoir_spellings])
-"""The one unit registry of resim (pint), with the reservoir spellings above."""
+UNITS = pint.UnitRegistry(preprocessors=[_reservoir_spellings], on_redefinition="ignore")
+"""The one unit registry of resim (pint), with the reservoir spellings and oilfield units
+of the module docstring."""
+
+for _definition in ("barrel = 42 * gallon = bbl", "STB = barrel = stb", "Mstb = 1000 * STB",
+                    "MMstb = 1000000 * STB", "scf = foot ** 3", "Mscf = 1000 * scf",
+                    "MMscf = 1000000 * scf", "psia = psi"):
+    UNITS.define(_definition)
+
+PSIG_OFFSET = STANDARD_ATMOSPHERE / float(UNITS.Quantity(1, "psi").to("Pa").magnitude)
+"""The standard atmosphere in psi (14.6959...): ``x psig`` is ``x + PSIG_OFFSET`` psia."""
+
+ANGLE_UNITS = frozenset({"radian", "degree", "arcminute", "arcsecond", "turn", "gradian",
+                         "steradian", "revolution"})
+"""Units pint counts as dimensionless that are refused where a dimensionless number is meant."""
+
+QUANTITY = re.compile(r"^\s*(?P<number>[-+]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|inf))"
+                      r"\s*(?P<unit>.*?)\s*$", re.IGNORECASE)
+_FACTOR = r"[A-Za-z_%][A-Za-z_0-9%]*(?:\s*(?:\*\*|\^)\s*-?\d{1,2})?"
+UNIT_EXPRESSION = re.compile(rf"^(?:1\s*/\s*)?{_FACTOR}(?:\s*[*/]?\s*{_FACTOR})*$")
+"""A unit: names with small integer powers, multiplied or divided (``m3/day``, ``1/bar``,
+``kg/m^3``); no numbers or arithmetic of any other kind."""
 
 DIMENSIONS = {
     "length": ("m", "10 m"),
@@ -53,10 +87,6 @@ DIMENSIONS = {
     "memory": ("byte", "16 GiB"),
 }
 """Dimension name -> (SI unit, example shown in error messages)."""
-
-LOWERCASE_TRAPS = {"cp": "'cP' (pint reads 'cp' as the cup)",
-                   "md": "'mD' (pint reads 'md' as the milliday)"}
-"""Lower-case field-unit spellings that pint reads as something else -> the fix."""
 
 BARE_NUMBER_LIMITS = {"permeability": 1e-6, "angle": 2 * math.pi}
 """Largest magnitude a bare (SI) number may have for these dimensions.
@@ -117,24 +147,33 @@ def _dimension(dimension):
 
 
 def _parsed(text, dimension, si_unit, example, key):
-    try:
-        quantity = UNITS.Quantity(text)
-    except Exception as error:  # pint raises several unrelated types for bad strings
-        raise ValueError(f"{key}: {text!r} is not a valid quantity: {error} "
-                         f"(expected a {dimension}, e.g. '{example}')") from None
-    if not isinstance(quantity, UNITS.Quantity):
-        quantity = UNITS.Quantity(quantity)
+    quantity = _quantity(text, dimension, example, key)
     target = UNITS.Quantity(1, si_unit)
     if quantity.dimensionality != target.dimensionality:
         raise ValueError(f"{key}: {text!r} has dimension of {dimension_name(quantity)}, "
-                         f"expected {dimension} (e.g. '{example}'){_trap_hint(text)}")
+                         f"expected {dimension} (e.g. '{example}')")
+    if dimension == "dimensionless" and \
+            any(name in ANGLE_UNITS for name, _ in quantity.unit_items()):
+        raise ValueError(f"{key}: {text!r} is an angle, expected a dimensionless number "
+                         f"(e.g. '{example}' or '20 %')")
     return float(quantity.to(si_unit).magnitude)
 
 
-def _trap_hint(text):
-    words = re.findall(r"[A-Za-z]+", text)
-    fixes = [fix for trap, fix in LOWERCASE_TRAPS.items() if trap in words]
-    return "".join(f"; did you mean {fix}?" for fix in fixes)
+def _quantity(text, dimension, example, key):
+    """The pint quantity of ``text``: one number and a unit expression (or none)."""
+    invalid = f"{key}: {text!r} is not a valid quantity"
+    expected = f"(expected a {dimension} as a number and a unit, e.g. '{example}')"
+    match = QUANTITY.match(text)
+    unit = match["unit"] if match else None
+    if match is None or (unit and not UNIT_EXPRESSION.match(unit)):
+        raise ValueError(f"{invalid} {expected}")
+    number = float(match["number"])
+    if unit == "psig":
+        return UNITS.Quantity(number + PSIG_OFFSET, "psi")
+    try:
+        return UNITS.Quantity(number, unit) if unit else UNITS.Quantity(number)
+    except Exception as error:  # pint raises several unrelated types for bad units
+        raise ValueError(f"{invalid}: {error} {expected}") from None
 
 
 def _check_bare_number(number, dimension, example, key):

@@ -53,10 +53,44 @@ def test_a_wrong_dimension_names_the_key_and_an_example():
                                 "expected viscosity (e.g. '1 cP')")
 
 
-@pytest.mark.parametrize("text, hint", [("100 md", "'mD'"), ("5 cp", "'cP'")])
-def test_lower_case_field_units_get_a_hint(text, hint):
-    dimension = "permeability" if "md" in text else "viscosity"
-    with pytest.raises(ValueError, match=f"did you mean {hint}"):
+US_GALLON = 3.785411784e-3        # [m3], exact by definition
+FOOT = 0.3048                      # [m], exact
+PSI = 6894.757293168361            # [Pa]
+BARREL = 42 * US_GALLON            # 0.158987294928 m3
+DARCY = 1e-3 * 1e-4 / 101325.0     # [m2]: 1 cP * 1 cm2 / (1 s * 1 atm), 9.869232667e-13
+
+
+@pytest.mark.parametrize("text, dimension, expected", [
+    ("500 bbl/day", "rate", 500 * BARREL / DAY),
+    ("1 barrel", "volume", BARREL),
+    ("1 STB", "volume", BARREL),
+    ("2 Mstb", "volume", 2e3 * BARREL),
+    ("1 MMstb", "volume", 1e6 * BARREL),
+    ("1 scf", "volume", FOOT ** 3),
+    ("1 Mscf", "volume", 1e3 * FOOT ** 3),
+    ("3 MMscf/day", "rate", 3e6 * FOOT ** 3 / DAY),
+    ("100 psia", "pressure", 100 * PSI),
+    ("100 psig", "pressure", 100 * PSI + 101325.0),
+    ("0 psig", "pressure", 101325.0),
+    ("100 md", "permeability", 100e-3 * DARCY),
+    ("5 cp", "viscosity", 5e-3),
+])
+def test_oilfield_units_convert_to_1e_12(text, dimension, expected):
+    # bbl is the oil barrel of 42 US gallons (pint's own is 31.5: '500 bbl/day' was 59.6
+    # m3/day instead of 79.5); M is the Roman thousand; psig is above 101325 Pa; md and cp
+    # are the engineers' spellings of mD and cP
+    assert to_si(text, dimension, "key") == pytest.approx(expected, rel=1e-12, abs=0.0)
+
+
+@pytest.mark.parametrize("text, dimension, message", [
+    ("20 deg", "dimensionless", "'20 deg' is an angle, expected a dimensionless number"),
+    ("9**9**9 m3/day", "rate", "is not a valid quantity .expected a rate as a number and a unit"),
+    ("2*3 bar", "pressure", "is not a valid quantity"),
+    ("bar", "pressure", "is not a valid quantity"),
+])
+def test_only_a_number_and_a_unit_are_read(text, dimension, message):
+    # '9**9**9 m3/day' used to hang the process in pint's arithmetic
+    with pytest.raises(ValueError, match=message):
         to_si(text, dimension, "k")
 
 
