@@ -4,8 +4,8 @@ A value in a scene or model file is either a number, taken as already SI, or a
 string of one number and a unit such as ``"100 mD"``, ``"5 cP"``, ``"200 bar"``,
 ``"500 m3/day"``, ``"30 day"``, ``"40 deg"`` or ``"1000 kg/m3"``, the unit parsed by
 one module-level pint registry :data:`UNITS` (the string is checked to be a number and a
-unit expression first: pint would evaluate any arithmetic, ``"9**9**9 m3/day"`` for
-hours). The reservoir engineers' spellings are read their way: ``mD``/``md`` is the
+unit expression first: pint would evaluate any arithmetic, and ``"9**9**9 m3/day"`` hung
+the process). The reservoir engineers' spellings are read their way: ``mD``/``md`` is the
 millidarcy (pint alone reads them as the milli-debye and the milliday), ``D`` the darcy,
 ``cp`` the centipoise (pint: the cup); a digit after a unit name is a power (``m3`` =
 m**3, ``m2`` = m**2). Oilfield units: ``bbl`` = ``barrel`` = ``STB`` = 42 US gallons =

@@ -31,7 +31,7 @@ DAY = 86400.0
     ("1e3 m", "length", 1000.0),
 ])
 def test_strings_with_units_convert_to_si(text, dimension, expected):
-    assert to_si(text, dimension, "key") == pytest.approx(expected, rel=1e-6)
+    assert to_si(text, dimension, "key") == pytest.approx(expected, rel=1e-6, abs=0.0)
 
 
 def test_numbers_are_taken_as_si():
