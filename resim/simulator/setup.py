@@ -134,10 +134,12 @@ def well_sensitivity(wells, cloud, bulk_volume):
     the integral of dr / (r lambda), so each decade of distance from it counts alike."""
     if not wells:
         return None
-    positions = np.array([np.asarray(well.spec.position, dtype=float) for well in wells])
-    distance = np.linalg.norm(cloud.points[None, :, :] - positions[:, None, :], axis=2)
-    weights = bulk_volume[None, :] / np.maximum(distance, cloud.spacing) ** 2
-    return weights / weights.sum(axis=1, keepdims=True)
+    weights = np.empty((len(wells), cloud.n_particles))
+    for row, well in zip(weights, wells):      # one (N,) row at a time: no (W, N, d) temporary
+        distance = np.linalg.norm(cloud.points - np.asarray(well.spec.position, float), axis=1)
+        row[:] = bulk_volume / np.maximum(distance, cloud.spacing) ** 2
+        row /= row.sum()
+    return weights
 
 
 def _closed_level(case, cloud, effects, saturation, volumes):

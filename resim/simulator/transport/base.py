@@ -15,6 +15,7 @@ class TransportStep:
     saturation: np.ndarray
     fraction: np.ndarray
     expansion_saturation: np.ndarray
+    pair_water: np.ndarray | None = None   # (P,) the phase form's pair water fluxes [m^3/s]
 
 
 class Transport:

@@ -111,9 +111,10 @@ class PhaseTransport(Transport):
     def advance(self, saturation, mobilities, fraction, dt):
         """:class:`TransportStep` of one explicit step dt [s] with (lambda_w, lambda_o) and
         f_w (N,) at ``saturation``."""
-        new = advance_phases(self.operator, saturation, mobilities[0], mobilities[1],
-                             self.psi_at(saturation), fraction, dt)
-        return TransportStep(new, fraction, saturation)
+        water = phase_pair_water(self.operator, saturation, mobilities[0], mobilities[1],
+                                 self.psi_at(saturation))
+        new = phase_update(self.operator, saturation, fraction, water, dt)
+        return TransportStep(new, fraction, saturation, water)
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,12 +162,23 @@ def advance_phases(operator, saturation, lam_w, lam_o, psi, fraction, dt):
     lam_w, lam_o (N,) [1/(Pa s)] and fraction f_w (N,) at ``saturation``; psi (N,) [Pa]
     = Phi_o - Phi_w (see module docstring).
     """
+    water = phase_pair_water(operator, saturation, lam_w, lam_o, psi)
+    return phase_update(operator, saturation, fraction, water, dt)
+
+
+def phase_pair_water(operator, saturation, lam_w, lam_o, psi):
+    """(P,) phase-potential upwinded water fluxes [m^3/s] of the pairs (rows to cols)."""
     pairs = operator.pairs
     water = np.empty(pairs.rows.size)
     water_pair_fluxes(pairs.rows, pairs.cols, operator.total_flux, pairs.transmissibility,
                       np.broadcast_to(psi, saturation.shape).astype(float), lam_w, lam_o, water)
+    return water
+
+
+def phase_update(operator, saturation, fraction, water, dt):
+    """Saturation (N,) after a step dt [s] with the pair water fluxes (P,) and f_w (N,)."""
     change = operator.water_source - operator.external_outflow * fraction - \
-        pairs.net_outflow(water)
+        operator.pairs.net_outflow(water)
     if operator.expansion is not None:
         change = change - operator.expansion * saturation
     return saturation + dt * change / operator.pore_volume

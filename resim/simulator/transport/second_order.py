@@ -30,7 +30,7 @@ import numpy as np
 
 from ...fluids.tables import table_lookup
 from .base import Transport, TransportStep
-from .phase import PhaseTransport, water_pair_fluxes_sided
+from .phase import water_pair_fluxes_sided
 
 
 CFL_FACTOR = 0.5
@@ -76,10 +76,10 @@ class SecondOrderTransport(Transport):
     def _stage(self, saturation, mobilities, fraction, dt):
         low = self.base.advance(saturation, mobilities, fraction, dt)
         stencil = self.stencil
-        if isinstance(self.base, PhaseTransport):
-            low_water = self._first_order_water(saturation, mobilities, low.fraction)
+        if low.pair_water is not None:           # the phase form: its own pair fluxes
             row_value, col_value = stencil.midpoint_values(saturation)
-            correction = self._high_order_water(saturation, row_value, col_value) - low_water
+            correction = self._high_order_water(saturation, row_value, col_value) - \
+                low.pair_water
             correction[~self.corrected] = 0.0
         else:
             correction = np.empty(stencil.rows.size)
@@ -92,13 +92,6 @@ class SecondOrderTransport(Transport):
                        stencil.offsets, stencil.neighbours, self.operator.pore_volume, dt,
                        corrected)
         return TransportStep(corrected, low.fraction, low.expansion_saturation)
-
-    def _first_order_water(self, saturation, mobilities, fraction):
-        """(P,) the first-order pair water fluxes [m^3/s] the phase form's step used."""
-        stencil = self.stencil
-        lam_w, lam_o = mobilities
-        return self._phase_water(saturation, lam_w[stencil.rows], lam_o[stencil.rows],
-                                 lam_w[stencil.cols], lam_o[stencil.cols])
 
     def _high_order_water(self, saturation, row_value, col_value):
         """(P,) the phase form's pair water fluxes [m^3/s] on the midpoint saturations."""
