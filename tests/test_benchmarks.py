@@ -29,6 +29,7 @@ SMOKE = {
                           "0 neither fine nor a clear error"),
     "output_cost.py": (["--spacing", "60", "--end-pvi", "0.2", "--report-every-pvi", "0.05",
                         "--repeat", "1"], "| output share | ms per record |"),
+    "memory_peak.py": (["--side", "20"], "| first pressure update |"),
 }
 
 
