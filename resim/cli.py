@@ -7,6 +7,7 @@ command     what it does
 ``plot``    PNG maps and production curves of a run's NetCDF output
 ``verify``  reproduce the paper's numerical experiments and the hard cases;
             tables (.md, .csv), figures (.png) and README.md in ``--output``
+``export``  a run's particles and wells as a ParaView time series (VTU, XDMF)
 ==========  ===============================================================
 
 Each command is a pair of functions: ``add_<command>(subparsers)`` declares its
@@ -194,7 +195,53 @@ def plot(args):
     return 0
 
 
-COMMANDS = {"run": (add_run, run), "plot": (add_plot, plot), "verify": (add_verify, verify)}
+def add_export(subparsers):
+    """Declare ``resim export RUN.nc [-o PATH] [--format vtu|xdmf]``."""
+    parser = subparsers.add_parser(
+        "export", help="a run's particles and wells as a ParaView time series (VTU or XDMF)",
+        description="Write the particles (pressure, saturations, rock) and the wells (names, "
+                    "rates, BHP) of a run at every report time as files ParaView opens: a "
+                    ".pvd collection of .vtu files (default) or an .xdmf with its .h5. A "
+                    "file in the way is replaced only if an earlier resim export wrote it.")
+    parser.add_argument("results", help="NetCDF file written by resim run")
+    parser.add_argument("-o", "--output", default=None, metavar="PATH",
+                        help="file to open in ParaView (default: next to the run, "
+                             "<name>.pvd or <name>.xdmf)")
+    parser.add_argument("--format", choices=("vtu", "xdmf"), default=None,
+                        help="vtu: .pvd + .vtu files; xdmf: .xdmf + .h5 (default: xdmf for "
+                             "an -o ending in .xdmf, else vtu)")
+    return parser
+
+
+def export(args):
+    """Run ``resim export``; returns the exit code (1 when the run file or the output is
+    refused)."""
+    from pathlib import Path
+
+    from .io.export import FORMATS
+    from .io.export import export as export_run
+
+    results = Path(args.results)
+    format = args.format or ("xdmf" if str(args.output).endswith(FORMATS["xdmf"]) else "vtu")
+    output = Path(args.output) if args.output else results.with_suffix(FORMATS[format])
+    try:
+        if not results.is_file():
+            raise ValueError(f"no run file {results}")
+        output.parent.mkdir(parents=True, exist_ok=True)
+        written = export_run(results, output, format=format)
+    except (ValueError, OSError) as error:
+        print(f"resim export: {error}", file=sys.stderr)
+        return 1
+    wells = f" and {written.wells}" if written.wells else ""
+    print(f"resim export: {len(written.files)} files; open {written.opens}{wells} in ParaView")
+    if written.unplaced_wells:
+        print(f"resim export: wells without a position in {results} or its scene, not "
+              f"exported: {', '.join(written.unplaced_wells)}", file=sys.stderr)
+    return 0
+
+
+COMMANDS = {"run": (add_run, run), "plot": (add_plot, plot), "verify": (add_verify, verify),
+            "export": (add_export, export)}
 """Command name -> (declare options, run)."""
 
 
