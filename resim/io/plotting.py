@@ -7,10 +7,16 @@ nor changes pyplot's global backend.
 Files written by :func:`plot_results` into ``output_dir``:
 
 * ``saturation_t0123d.png``, ``pressure_t0123d.png``: maps at the chosen report times (the
-  label is the time in days; decimals are added when labels would clash);
-* ``well_rates.png``, ``water_cut_time.png``, ``water_cut_pvi.png``, ``bhp.png``,
-  ``recovery_factor.png``: production curves (a figure is skipped when the results hold
-  nothing to draw on it, e.g. ``bhp.png`` without wells).
+  label is the time in days; decimals are added when labels would clash), with the wells
+  marked and named (:mod:`resim.io.plot_maps`);
+* ``well_rates.png`` (oil and water production of each producer and of the field; each
+  injector's water injection, drawn positive and dashed), ``water_cut_time.png`` and
+  ``water_cut_pvi.png`` (producers and field; an injector has no water cut),
+  ``cumulative.png`` (oil and water produced, water injected against time and PVI),
+  ``bhp.png``, ``recovery_factor.png``: production curves (a figure is skipped when the
+  results hold nothing to draw on it, e.g. ``bhp.png`` without wells).
+
+Which well injects and where it is come from :mod:`resim.io.run_info`.
 """
 
 from pathlib import Path
@@ -18,19 +24,15 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
-from matplotlib.tri import Triangulation
 
 from ..constants import PASCAL_PER_BAR, SECONDS_PER_DAY
 from .netcdf import open_results
+from .plot_maps import MAP_FIELDS, plot_map
+from .run_info import INJECTOR, well_sites
 
-MAP_LEVELS = 21
 DPI = 110
-
-MAP_FIELDS = {
-    "water_saturation": ("saturation", "water saturation [-]", 1.0),
-    "pressure": ("pressure", "pressure [bar]", 1.0 / PASCAL_PER_BAR),
-}
-"""Mapped record variable -> (file prefix, colour-bar label, factor from SI)."""
+VOLUME_SCALES = ((1e6, "million m3"), (1e3, "thousand m3"), (1.0, "m3"))
+"""Units of the cumulative volumes: the largest whose value reaches 1 at the end."""
 
 
 def plot_results(path_or_dataset, output_dir, times=None):
@@ -93,130 +95,100 @@ def _save(figure, path):
     return path
 
 
-# ----------------------------------------------------------------------------- maps
-
-def plot_map(dataset, name, record):
-    """A Figure mapping the per-particle variable ``name`` at record index ``record``."""
-    prefix, label, factor = MAP_FIELDS[name]
-    values = dataset[name].values[record] * factor
-    figure = Figure(figsize=(6.4, 5.0))
-    axes = figure.add_subplot()
-    points = _particle_points(dataset)
-    limits = (0.0, 1.0) if name == "water_saturation" else _limits(values)
-    if points.shape[1] == 1:
-        _draw_line(axes, points[:, 0], values, label)
-    else:
-        mappable = _draw_plane(axes, points, values, limits)
-        figure.colorbar(mappable, ax=axes, label=label)
-        axes.set_aspect("equal")
-        axes.set_ylabel("y [m]")
-    axes.set_xlabel("x [m]")
-    title = f"{label.split(' [')[0]}, {_time_title(dataset, record)}"
-    if points.shape[1] == 3:
-        title += f", middle z layer ({0.5 * (points[:, 2].min() + points[:, 2].max()):.3g} m)"
-    axes.set_title(title)
-    return figure
-
-
-def _particle_points(dataset):
-    """(N, d) [m] particle positions from the x, y, z variables."""
-    axes = [axis for axis in ("x", "y", "z") if axis in dataset.variables]
-    return np.column_stack([dataset[axis].values for axis in axes])
-
-
-def _limits(values):
-    finite = values[np.isfinite(values)]
-    low, high = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
-    if high <= low:
-        pad = max(abs(low) * 1e-6, 1e-12)
-        low, high = low - pad, high + pad
-    return low, high
-
-
-def _draw_line(axes, x, values, label):
-    order = np.argsort(x)
-    axes.plot(x[order], values[order], marker=".")
-    axes.set_ylabel(label)
-    axes.grid(True, alpha=0.3)
-
-
-def _draw_plane(axes, points, values, limits):
-    """Filled contours (or a scatter when triangulation fails) in the x-y plane.
-
-    3-D clouds are shown on the particles nearest to the middle z plane.
-    """
-    if points.shape[1] == 3:
-        layer = _middle_layer(points[:, 2])
-        points, values = points[layer], values[layer]
-    levels = np.linspace(*limits, MAP_LEVELS)
-    try:
-        triangulation = Triangulation(points[:, 0], points[:, 1])
-        return axes.tricontourf(triangulation, np.clip(values, *limits), levels=levels,
-                                cmap="viridis")
-    except (ValueError, RuntimeError):
-        return axes.scatter(points[:, 0], points[:, 1], c=values, vmin=limits[0],
-                            vmax=limits[1], s=12, cmap="viridis")
-
-
-def _middle_layer(z):
-    """(N,) mask of the particles in a slab around the middle z plane, one layer thick.
-
-    The layer thickness is estimated as the z extent over N**(1/3) particles per column.
-    """
-    middle = 0.5 * (z.min() + z.max())
-    thickness = (z.max() - z.min()) / max(round(z.size ** (1 / 3)), 1)
-    nearest = np.abs(z - middle).min()
-    return np.abs(z - middle) <= max(0.5 * thickness, nearest)
-
-
-def _time_title(dataset, record):
-    days = dataset["time"].values[record] / SECONDS_PER_DAY
-    title = f"t = {days:.1f} d"
-    if "pvi" in dataset and np.isfinite(dataset["pvi"].values[record]):
-        title += f", PVI = {dataset['pvi'].values[record]:.3f}"
-    return title
-
-
 # ----------------------------------------------------------------------------- production
 
 def plot_well_rates(dataset):
-    """Figure: water and oil rates [m3/day] of every well and the field against time [d]."""
+    """Figure: oil and water rates [m3/day] against time [d]: each producer's and the field's
+    production, each injector's water injection (drawn positive, dashed)."""
     if not _any_finite(dataset, "well_water_rate", "well_oil_rate", "field_water_rate",
                        "field_oil_rate"):
         return None
-    figure = Figure(figsize=(9.0, 4.0))
-    for axes, phase in zip(figure.subplots(1, 2, sharex=True), ("water", "oil")):
-        _draw_wells(axes, dataset, f"well_{phase}_rate", SECONDS_PER_DAY)
-        _draw_series(axes, _days(dataset), dataset, f"field_{phase}_rate", SECONDS_PER_DAY,
-                     "field production", linestyle="--")
-        axes.axhline(0.0, color="0.5", linewidth=0.6)
-        _decorate(axes, "time [d]", f"{phase} rate [m3/day] (+ produced, - injected)")
-    figure.tight_layout()
+    injectors, producers = _wells_by_kind(dataset)
+    figure = Figure(figsize=(10.0, 4.2), layout="constrained")
+    oil, water = figure.subplots(1, 2, sharex=True)
+    _draw_wells(oil, dataset, "well_oil_rate", SECONDS_PER_DAY, producers)
+    field = len(producers) != 1         # one producer: the field curve would be its own
+    if field:
+        _draw_series(oil, _days(dataset), dataset, "field_oil_rate", SECONDS_PER_DAY, "field",
+                     color="black", linestyle="--")
+    _decorate(oil, "time [d]", "oil production rate [m3/day]")
+    _draw_wells(water, dataset, "well_water_rate", SECONDS_PER_DAY, producers)
+    if field:
+        _draw_series(water, _days(dataset), dataset, "field_water_rate", SECONDS_PER_DAY,
+                     "field production", color="black", linestyle="--")
+    _draw_wells(water, dataset, "well_water_rate", -SECONDS_PER_DAY, injectors,
+                suffix=" injection", linestyle="--", marker="v")
+    _decorate(water, "time [d]", "water rate [m3/day]")
+    for axes in (oil, water):
+        axes.set_ylim(bottom=min(0.0, axes.get_ylim()[0]))
     return figure
 
 
 def plot_water_cut(dataset, against):
-    """Figure: well and field water cut [-] against ``against``: "time" [d] or "pvi" [-]."""
+    """Figure: producers' and field water cut [-] against ``against``: "time" [d] or "pvi"."""
     x, x_label = (_days(dataset), "time [d]") if against == "time" else \
         (_values(dataset, "pvi"), "pore volumes injected [-]")
     if x is None or not _any_finite(dataset, "well_water_cut", "field_water_cut"):
         return None
-    figure = Figure(figsize=(6.4, 4.5))
+    figure = Figure(figsize=(6.4, 4.5), layout="constrained")
     axes = figure.add_subplot()
-    _draw_wells(axes, dataset, "well_water_cut", 1.0, x=x)
-    _draw_series(axes, x, dataset, "field_water_cut", 1.0, "field", linestyle="--")
+    producers = _wells_by_kind(dataset)[1]
+    _draw_wells(axes, dataset, "well_water_cut", 1.0, producers, x=x)
+    if len(producers) != 1:
+        _draw_series(axes, x, dataset, "field_water_cut", 1.0, "field", color="black",
+                     linestyle="--")
     axes.set_ylim(-0.02, 1.02)
     _decorate(axes, x_label, "water cut [-]")
     return figure
+
+
+def plot_cumulative(dataset):
+    """Figure: cumulative oil produced, water produced (the producers') and water injected
+    against time [d] and pore volumes injected [-]."""
+    curves = _cumulative_curves(dataset)
+    if not curves:
+        return None
+    largest = max(np.nanmax(np.abs(values)) for values, _ in curves.values())
+    scale, unit = next(((s, u) for s, u in VOLUME_SCALES if largest >= s), VOLUME_SCALES[-1])
+    pvi = _values(dataset, "pvi")
+    panels = [(_days(dataset), "time [d]")]
+    if pvi is not None and np.isfinite(pvi).any():
+        panels.append((pvi, "pore volumes injected [-]"))
+    figure = Figure(figsize=(5.0 * len(panels), 4.2), layout="constrained")
+    for axes, (x, x_label) in zip(np.atleast_1d(figure.subplots(1, len(panels))), panels):
+        for label, (values, style) in curves.items():
+            axes.plot(x, values / scale, label=label, **style)
+        _decorate(axes, x_label, f"cumulative volume [{unit}]")
+        axes.set_ylim(bottom=0.0)
+    return figure
+
+
+def _cumulative_curves(dataset):
+    """label -> ((time,) volume [m3], line style) of the field's cumulative volumes."""
+    curves = {}
+    if _any_finite(dataset, "cumulative_oil"):
+        curves["oil produced"] = (dataset["cumulative_oil"].values,
+                                  dict(color="tab:brown", marker="."))
+    producers = _wells_by_kind(dataset)[1]
+    if producers and _any_finite(dataset, "well_cumulative_water"):
+        produced = dataset["well_cumulative_water"].values[:, producers].sum(axis=1)
+        curves["water produced"] = (produced, dict(color="tab:blue", marker="."))
+    if _any_finite(dataset, "cumulative_water_injected"):
+        curves["water injected"] = (dataset["cumulative_water_injected"].values,
+                                    dict(color="tab:blue", linestyle="--"))
+    return curves
 
 
 def plot_bhp(dataset):
     """Figure: bottom-hole pressure [bar] of every well against time [d]."""
     if not _any_finite(dataset, "well_bhp"):
         return None
-    figure = Figure(figsize=(6.4, 4.5))
+    figure = Figure(figsize=(6.4, 4.5), layout="constrained")
     axes = figure.add_subplot()
-    _draw_wells(axes, dataset, "well_bhp", 1.0 / PASCAL_PER_BAR)
+    injectors, producers = _wells_by_kind(dataset)
+    _draw_wells(axes, dataset, "well_bhp", 1.0 / PASCAL_PER_BAR, producers)
+    _draw_wells(axes, dataset, "well_bhp", 1.0 / PASCAL_PER_BAR, injectors,
+                suffix=" (injector)", linestyle="--", marker="v")
     _decorate(axes, "time [d]", "bottom-hole pressure [bar]")
     return figure
 
@@ -226,10 +198,12 @@ def plot_recovery_factor(dataset):
     pvi = _values(dataset, "pvi")
     if pvi is None or not _any_finite(dataset, "recovery_factor"):
         return None
-    figure = Figure(figsize=(6.4, 4.5))
+    figure = Figure(figsize=(6.4, 4.5), layout="constrained")
     axes = figure.add_subplot()
-    _draw_series(axes, pvi, dataset, "recovery_factor", 1.0, "recovery factor", marker=".")
+    _draw_series(axes, pvi, dataset, "recovery_factor", 1.0, "recovery factor", marker=".",
+                 color="tab:brown")
     _decorate(axes, "pore volumes injected [-]", "recovery factor [-]")
+    axes.set_ylim(bottom=0.0)
     return figure
 
 
@@ -237,6 +211,7 @@ PRODUCTION_FIGURES = {
     "well_rates.png": plot_well_rates,
     "water_cut_time.png": lambda dataset: plot_water_cut(dataset, "time"),
     "water_cut_pvi.png": lambda dataset: plot_water_cut(dataset, "pvi"),
+    "cumulative.png": plot_cumulative,
     "bhp.png": plot_bhp,
     "recovery_factor.png": plot_recovery_factor,
 }
@@ -255,16 +230,26 @@ def _any_finite(dataset, *names):
     return any(name in dataset and np.isfinite(dataset[name].values).any() for name in names)
 
 
-def _draw_wells(axes, dataset, name, factor, x=None):
-    """One line per well of the (time, well) variable ``name``; True if any was drawn."""
-    if name not in dataset:
+def _wells_by_kind(dataset):
+    """(injector indices, other well indices) in the file's well order."""
+    sites = well_sites(dataset)
+    injectors = [index for index, site in enumerate(sites) if site.kind == INJECTOR]
+    return injectors, [index for index in range(len(sites)) if index not in injectors]
+
+
+def _draw_wells(axes, dataset, name, factor, wells=None, x=None, suffix="", **style):
+    """One line per well (indices ``wells``, default all) of the (time, well) variable
+    ``name`` times ``factor``; True if any was drawn."""
+    if name not in dataset or dataset[name].dims != ("time", "well"):
         return False
     x = _days(dataset) if x is None else x
+    names = dataset["well"].values
     drawn = False
-    for index, well in enumerate(dataset["well"].values):
+    for index in range(len(names)) if wells is None else wells:
         values = dataset[name].values[:, index] * factor
         if np.isfinite(values).any():
-            axes.plot(x, values, marker=".", label=str(well))
+            axes.plot(x, values, label=f"{names[index]}{suffix}",   # one colour a well
+                      **{"marker": ".", "color": f"C{index % 10}", **style})
             drawn = True
     return drawn
 
@@ -281,5 +266,6 @@ def _decorate(axes, x_label, y_label):
     axes.set_xlabel(x_label)
     axes.set_ylabel(y_label)
     axes.grid(True, alpha=0.3)
+    axes.set_xlim(left=0.0)
     if axes.get_legend_handles_labels()[0]:
         axes.legend(fontsize="small")
