@@ -109,15 +109,21 @@ def _kind(dataset, index, table):
             return stored
     if table.get("type") in (INJECTOR, PRODUCER):
         return table["type"]
-    if "well_cumulative_water" in dataset and \
-            dataset["well_cumulative_water"].dims == ("time", "well"):
-        water = dataset["well_cumulative_water"].values[:, index]
-        water = water[np.isfinite(water)]
-        if water.size and (water <= 0).all() and (water < 0).any():
-            return INJECTOR
-        if water.size and (water >= 0).all():
-            return PRODUCER
-    return None
+    water, oil = (_well_series(dataset, f"well_cumulative_{phase}", index)
+                  for phase in ("water", "oil"))
+    if (water <= 0).all() and (water < 0).any():
+        return INJECTOR
+    if (water >= 0).all() and ((water > 0).any() or (oil > 0).any()):
+        return PRODUCER
+    return None           # never flowed: either
+
+
+def _well_series(dataset, name, index):
+    """The finite values of the (time, well) variable ``name`` for one well."""
+    if name not in dataset or dataset[name].dims != ("time", "well"):
+        return np.empty(0)
+    values = dataset[name].values[:, index]
+    return values[np.isfinite(values)]
 
 
 def _position(dataset, index, table, dimension):
