@@ -8,6 +8,7 @@ command     what it does
 ``verify``  reproduce the paper's numerical experiments and the hard cases;
             tables (.md, .csv), figures (.png) and README.md in ``--output``
 ``export``  a run's particles and wells as a ParaView time series (VTU, XDMF)
+``study``   a sweep or ensemble of a scene on dask.distributed (``resim.study``)
 ==========  ===============================================================
 
 Each command is a pair of functions: ``add_<command>(subparsers)`` declares its
@@ -240,8 +241,19 @@ def export(args):
     return 0
 
 
+def _study_command(name):
+    """``resim study``'s declare or run function (:mod:`resim.study.command`), imported
+    when called: the study layer (dask) loads only for the study command."""
+    def call(argument):
+        from .study import command
+
+        return getattr(command, name)(argument)
+    return call
+
+
 COMMANDS = {"run": (add_run, run), "plot": (add_plot, plot), "verify": (add_verify, verify),
-            "export": (add_export, export)}
+            "export": (add_export, export),
+            "study": (_study_command("add_study"), _study_command("study"))}
 """Command name -> (declare options, run)."""
 
 

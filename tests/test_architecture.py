@@ -16,13 +16,15 @@ ALLOWED = {
     "pressure": {"meshless", "pressure"},
     "fluids": {"constants", "fluids"},
     "effects": {"constants", "fluids", "effects"},
-    "scene": {"constants", "effects", "fluids", "meshless", "pressure", "scene"},
+    "scene": {"constants", "effects", "fluids", "meshless", "pressure", "scene", "__version__"},
     "io": {"constants", "io"},
     "simulator": {"constants", "effects", "fluids", "io", "meshless", "pressure", "scene",
                   "simulator", "__version__"},
     "verification": {"constants", "fluids", "meshless", "pressure", "verification",
                      "__version__"},
-    "cli": {"cli", "constants", "io", "numba_cache", "scene", "simulator", "verification"},
+    "study": {"constants", "io", "numba_cache", "scene", "simulator", "study", "__version__"},
+    "cli": {"cli", "constants", "io", "numba_cache", "scene", "simulator", "study",
+            "verification"},
     "__init__": set(),
 }
 """Layer (top-level module or package of resim) -> the layers it may import."""

@@ -181,6 +181,7 @@ class FileField:
     values: np.ndarray
     path: Path
     interpolation: str = "nearest"
+    unit: str | None = None     # the unit the file's numbers are in (values are SI)
 
     def sample(self, cloud, lower, upper):
         """(N,) values at the particles."""
@@ -305,7 +306,8 @@ def _read_file(spec, where, dimension, lower, upper, base_dir):
         raise ValueError(f"{key_name(where, 'path')}: values must be positive; the array in "
                          f"{str(path)!r} has minimum {values.min():g}")
     return FileField(values, path,
-                     read_choice(spec, "interpolation", INTERPOLATIONS, where, default="nearest"))
+                     read_choice(spec, "interpolation", INTERPOLATIONS, where, default="nearest"),
+                     unit)
 
 
 def _load_grid_values(path, key, dimension):

@@ -1,7 +1,8 @@
 """Scene files: a case TOML in cases/ read into a validated :class:`resim.scene.case.Case`.
 
 A scene names its reservoir model file (``model = "../models/x.toml"``, relative
-to the scene file) and gives the fluids, relative permeabilities, wells, face
+to the scene file; or gives the model inline as a ``[model]`` table, as a resolved case of
+:mod:`resim.scene.writer` does) and gives the fluids, relative permeabilities, wells, face
 boundaries, schedule, particle recipe, numerics, initial state and the effects it calls
 for. Values are SI numbers or strings with units (:mod:`resim.scene.units`). Reading is
 strict: an unknown key is an error suggesting the nearest valid key, a missing required
@@ -21,7 +22,7 @@ from .case import (FACES, TRANSPORTS, Case, FaceBoundary, FaceType, Initial, Ini
                    Numerics, Schedule, Well, WellType, DEFAULT_WELL_RADIUS,
                    DEFAULT_INITIAL_PRESSURE)
 from .effect_sections import SECTION_KEYS, read_effects
-from .model import LAYOUTS, Particles, load_model
+from .model import LAYOUTS, Particles, load_model, read_model
 from .toml_values import (check_keys, key_name, read_choice, read_flag, read_integer,
                           read_quantities, read_quantity, read_table, read_tables, read_text)
 
@@ -42,21 +43,26 @@ def load_case(path):
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{path}: scene file not found")
-    text = read_text_file(path, "scene")
+    return loads_case(read_text_file(path, "scene"), path)
+
+
+def loads_case(text, path=None):
+    """The validated case of scene text (TOML); ``path`` names the scene in errors and
+    anchors the model file and file fields (default: the current directory)."""
+    where = path if path is not None else "scene"
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
-        raise ValueError(f"{path}: not valid TOML: {error}") from None
+        raise ValueError(f"{where}: not valid TOML: {error}") from None
     try:
         check_keys(data, "", TOP_LEVEL_KEYS, required=REQUIRED_TOP_LEVEL_KEYS)
-        model_path = _model_path(data, path)
+        model = _scene_model(data, Path(path) if path is not None else None)
     except ValueError as error:
-        raise ValueError(f"{path}: {error}") from None
-    model = load_model(model_path)
+        raise ValueError(f"{where}: {error}") from None
     try:
         return read_case(data, model, path, text)
     except ValueError as error:
-        raise ValueError(f"{path}: {error}") from None
+        raise ValueError(f"{where}: {error}") from None
 
 
 def read_text_file(path, what):
@@ -260,13 +266,22 @@ def read_zone(table, dimension, where):
                        read_quantity(table, "water_saturation", "dimensionless", where))
 
 
-def _model_path(data, path):
-    """Path of the scene's model file, relative to the scene file."""
+def _scene_model(data, path):
+    """The scene's model: a model file named relative to the scene file
+    (``model = "../models/x.toml"``) or an inline ``[model]`` table (a resolved case,
+    :mod:`resim.scene.writer`) whose file paths are relative to the scene's folder."""
+    if isinstance(data.get("model"), dict):
+        anchor = path if path is not None else Path.cwd() / "scene.toml"
+        try:
+            return read_model(data["model"], anchor)
+        except ValueError as error:
+            raise ValueError(f"model.{error}") from None
     relative = read_text(data, "model", "")
-    model_path = Path(os.path.normpath(path.parent / relative))
+    base = path.parent if path is not None else Path.cwd()
+    model_path = Path(os.path.normpath(base / relative))
     if not model_path.is_file():
         raise ValueError(f"model: file {relative!r} not found (looked for {model_path})")
-    return model_path
+    return load_model(model_path)
 
 
-__all__ = ["load_case", "read_case"]
+__all__ = ["load_case", "loads_case", "read_case"]
