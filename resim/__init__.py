@@ -8,6 +8,8 @@ name                   what
 =====================  =============================================================
 ``run``                run a case or scene file; NetCDF time series -> xarray Dataset
 ``load_case``          read and validate a scene file into a :class:`Case`
+``loads_case``         the same from scene text (e.g. a study member's resolved case)
+``study``              a sweep or ensemble of a case on dask.distributed (:mod:`resim.study`)
 ``Case``               the validated case (mutable dataclasses, SI values)
 ``solve_pressure``     the pressure equation on any cloud (verification mode)
 ``lattice`` ...        cloud generators: ``lattice``, ``perturbed_lattice``,
@@ -37,6 +39,8 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 _API = {
     "run": "resim.simulator.run",
     "load_case": "resim.scene.reader",
+    "loads_case": "resim.scene.reader",
+    "study": "resim.study.runner",
     "Case": "resim.scene.case",
     "solve_pressure": "resim.pressure.solve",
     "lattice": "resim.meshless.generators",

@@ -15,8 +15,8 @@ import resim
 
 PUBLIC = ["Case", "RunSummary", "SimulationError", "RunInterrupted", "RestartError",
           "OutputError", "cloud_from_points", "distorted_lattice",
-          "inclusion_lattice", "lattice", "load_case", "perturbed_lattice", "run",
-          "solve_pressure", "__version__"]
+          "inclusion_lattice", "lattice", "load_case", "loads_case", "perturbed_lattice",
+          "run", "solve_pressure", "study", "__version__"]
 
 
 def test_the_public_api_is_exactly_the_documented_names():
