@@ -18,7 +18,8 @@ field                     shape      meaning
 ``interface``             (N,)       True for particles on a material interface
 ``neighbour_offsets``     (N + 1,)   CSR offsets into ``neighbour_indices``
 ``neighbour_indices``     (P,)       neighbours J != I within the support (below),
-                                     ascending within each particle
+                                     ascending within each particle (int32 below
+                                     2^31 particles, else int64)
 ``lower``, ``upper``      (d,)       the box of the cloud's domain [m]
 ``axis_scale``            (d,)       the metric's scale per axis (1 for isotropic
                                      clouds): distances are measured in the
@@ -42,6 +43,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .kernel import SUPPORT_RATIO
+from .sparsity import index_dtype
 
 DUPLICATE_TOLERANCE = 1e-9
 """Two particles closer than this fraction of the spacing are duplicates."""
@@ -160,16 +162,17 @@ def build_cloud(points, volumes, spacing, smoothing_ratio, *, boundary_normals=N
 def neighbour_lists(tree, n_particles, radius):
     """CSR neighbour lists (offsets (N+1,), indices (P,)) of the pairs closer than the larger
     of their two radii (N,) in the tree's coordinates (one radius: one k-d tree pass)."""
+    index_type = index_dtype(n_particles)
     if np.all(radius == radius[0]):
         pairs = tree.query_pairs(radius[0] * (1.0 - 1e-12), output_type="ndarray")
-        return _pairs_to_csr(pairs.astype(np.int64), n_particles)
+        return _pairs_to_csr(pairs.astype(np.int64, copy=False), n_particles, index_type)
     lists = tree.query_ball_point(tree.data, radius * (1.0 - 1e-12))
     counts = np.array([len(found) for found in lists], dtype=np.int64)
     rows = np.repeat(np.arange(n_particles, dtype=np.int64), counts)
     columns = np.concatenate([np.asarray(found, dtype=np.int64) for found in lists])
     keep = rows != columns
     pairs = np.unique(np.sort(np.column_stack([rows[keep], columns[keep]]), axis=1), axis=0)
-    return _pairs_to_csr(pairs, n_particles)
+    return _pairs_to_csr(pairs, n_particles, index_type)
 
 
 def _box(points, lower, upper):
@@ -190,15 +193,16 @@ def _box(points, lower, upper):
 
 
 @numba.njit(cache=True)
-def _pairs_to_csr(pairs, n_particles):
-    """Symmetric CSR lists from unordered pairs (k, 2), each row sorted ascending."""
+def _pairs_to_csr(pairs, n_particles, index_type):
+    """Symmetric CSR lists from unordered pairs (k, 2), each row sorted ascending: offsets
+    int64, indices of ``index_type``."""
     counts = np.zeros(n_particles + 1, dtype=np.int64)
     for k in range(pairs.shape[0]):
         counts[pairs[k, 0] + 1] += 1
         counts[pairs[k, 1] + 1] += 1
     offsets = np.cumsum(counts)
     fill = offsets[:-1].copy()
-    indices = np.empty(2 * pairs.shape[0], dtype=np.int64)
+    indices = np.empty(2 * pairs.shape[0], dtype=index_type)
     for k in range(pairs.shape[0]):
         i, j = pairs[k, 0], pairs[k, 1]
         indices[fill[i]] = j

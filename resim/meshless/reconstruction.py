@@ -12,13 +12,16 @@ import numba
 import numpy as np
 
 from .small_linalg import CONDITION_LIMIT, invert_in_place
+from .sparsity import index_dtype
 
 
 def face_stencils(faces, n_particles, points, axis_scale=None):
     """CSR (offsets (N+1,), neighbours (Q,), weights (Q,)) of every particle's face
     neighbours, ascending, with the weights |A| / |r| of :mod:`resim.meshless.reconstruction`
     taken in the cloud's metric (coordinates divided by ``axis_scale`` (d,)), where the cells
-    are Voronoi cells: a layered cloud weighs its lateral and vertical neighbours alike."""
+    are Voronoi cells: a layered cloud weighs its lateral and vertical neighbours alike.
+    The neighbours are of :func:`resim.meshless.sparsity.index_dtype` (int32 below 2^31
+    particles)."""
     left, right = faces.left, faces.right
     rows = np.concatenate([left, right])
     columns = np.concatenate([right, left])
@@ -30,7 +33,7 @@ def face_stencils(faces, n_particles, points, axis_scale=None):
     rows, columns, weights = rows[order], columns[order], weights[order]
     offsets = np.zeros(n_particles + 1, dtype=np.int64)
     np.add.at(offsets, rows + 1, 1)
-    return np.cumsum(offsets), columns.astype(np.int64), weights
+    return np.cumsum(offsets), columns.astype(index_dtype(n_particles)), weights
 
 
 @numba.njit(cache=True)

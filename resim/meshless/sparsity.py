@@ -8,11 +8,24 @@ coefficient tensor changes.
   transmissibility schemes);
 * two-ring: row I holds every neighbour of a neighbour (products of two
   gradient operators, eqs. (31)-(32)).
+
+Index arrays are int32 when their values fit (:func:`index_dtype`): half the memory of
+int64, and scipy.sparse keeps int32 patterns as they are where it would copy int64 ones
+down to int32 for every matrix built on them.
 """
 
 import numba
 import numpy as np
 import scipy.sparse as sp
+
+INT32_LIMIT = np.iinfo(np.int32).max
+"""Largest value an int32 index array may hold."""
+
+
+def index_dtype(largest):
+    """np.int32 for index arrays whose values (and counts) are at most ``largest``, when that
+    fits (<= :data:`INT32_LIMIT`), else np.int64."""
+    return np.int32 if largest <= INT32_LIMIT else np.int64
 
 
 def one_ring_pattern(cloud):

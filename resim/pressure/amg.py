@@ -35,11 +35,13 @@ class AMGHierarchy:
 
         matrix = sp.csr_matrix(matrix)
         self.pattern = (matrix.indptr.copy(), matrix.indices.copy())
-        rows = np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr))
+        index_type = matrix.indices.dtype          # scipy's: int32 unless it needs more
+        rows = np.repeat(np.arange(matrix.shape[0], dtype=index_type), np.diff(matrix.indptr))
         nonzero = np.abs(matrix.data) > ROUND_OFF_ENTRY * np.abs(matrix.diagonal())[rows]
-        self._kept = np.flatnonzero(nonzero)
+        del rows
+        self._kept = np.flatnonzero(nonzero).astype(index_type)
         counts = np.add.reduceat(nonzero, matrix.indptr[:-1]) if matrix.shape[0] else []
-        self._kept_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self._kept_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(index_type)
         fine = self.compress(matrix)
         built = pyamg.ruge_stuben_solver(fine, max_coarse=1000, coarse_solver="splu")
         self.transfers = [(level.P.tocsr(), level.R.tocsr()) for level in built.levels[:-1]]

@@ -157,9 +157,12 @@ class PressureSystem:
         if block is not None:
             rhs = rhs - block @ self.dirichlet.values
         rhs = rhs[self.free]
-        indptr, indices, positions = self._selection
-        n_free = self.free.size
-        reduced = sp.csr_matrix((matrix.data[positions], indices, indptr), shape=(n_free, n_free))
+        reduced = matrix                # every particle free: S itself (no copy)
+        if self._selection is not None:
+            indptr, indices, positions = self._selection
+            n_free = self.free.size
+            reduced = sp.csr_matrix((matrix.data[positions], indices, indptr),
+                                    shape=(n_free, n_free))
         if block is not None:
             reduced = (reduced + block[self.free][:, self.free]).tocsr()
         if has_datum:
@@ -280,7 +283,10 @@ def _build_scheme(cls, cloud):
 
 
 def _free_selection(scheme, fixed):
-    """CSR (indptr, indices) of S restricted to free rows and columns, and data positions."""
+    """CSR (indptr, indices) of S restricted to free rows and columns, and data positions
+    (of the dtype of S's pattern); None when no particle is fixed (S is its own selection)."""
+    if not fixed.any():
+        return None
     return _select_free(scheme.indptr, scheme.indices, fixed)
 
 
@@ -299,9 +305,9 @@ def _select_free(indptr, indices, fixed):
             for position in range(indptr[i], indptr[i + 1]):
                 if not fixed[indices[position]]:
                     kept += 1
-    new_indptr = np.zeros(count + 1, dtype=np.int64)
-    new_indices = np.empty(kept, dtype=np.int64)
-    positions = np.empty(kept, dtype=np.int64)
+    new_indptr = np.zeros(count + 1, dtype=indptr.dtype)
+    new_indices = np.empty(kept, dtype=indptr.dtype)
+    positions = np.empty(kept, dtype=indptr.dtype)
     k = 0
     for i in range(n):
         if fixed[i]:

@@ -24,6 +24,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from ..meshless.sparsity import index_dtype
 from ..pressure.linear_solvers import solve_linear
 from .pressure_equation import face_outflows
 
@@ -146,7 +147,9 @@ def face_pairs(faces, fixed_mask):
     columns = np.concatenate([faces.right, faces.left])
     graph = sp.csr_matrix((np.ones(rows.size), (rows, columns)), shape=(n, n))
     graph.sort_indices()
-    indptr, indices = graph.indptr.astype(np.int64), graph.indices.astype(np.int64)
+    index_type = index_dtype(rows.size)
+    indptr = graph.indptr.astype(index_type, copy=False)
+    indices = graph.indices.astype(index_type, copy=False)
     forward = _pair_positions(indptr, indices, faces.left, faces.right)
     backward = _pair_positions(indptr, indices, faces.right, faces.left)
     roots = np.flatnonzero(fixed_mask)
@@ -154,8 +157,8 @@ def face_pairs(faces, fixed_mask):
         roots = np.array([int(np.argmax(np.diff(indptr)))])
     order, parent = _spanning_tree(indptr, indices, roots.astype(np.int64))
     children = order[parent[order] >= 0]
-    up = np.full(n, -1, dtype=np.int64)
-    down = np.full(n, -1, dtype=np.int64)
+    up = np.full(n, -1, dtype=index_type)
+    down = np.full(n, -1, dtype=index_type)
     up[children] = _pair_positions(indptr, indices, children, parent[children])
     down[children] = _pair_positions(indptr, indices, parent[children], children)
     pairs = FacePairs(n, indptr, indices, forward, backward, order, parent, children, up, down)
@@ -165,8 +168,9 @@ def face_pairs(faces, fixed_mask):
 
 @numba.njit(cache=True)
 def _pair_positions(indptr, indices, rows, columns):
-    """(k,) the positions of the entries (rows[k], columns[k]) in a sorted CSR pattern."""
-    out = np.empty(rows.shape[0], dtype=np.int64)
+    """(k,) the positions of the entries (rows[k], columns[k]) in a sorted CSR pattern (of
+    the pattern's dtype)."""
+    out = np.empty(rows.shape[0], dtype=indptr.dtype)
     for k in range(rows.shape[0]):
         start, stop = indptr[rows[k]], indptr[rows[k] + 1]
         out[k] = start + np.searchsorted(indices[start:stop], columns[k])
@@ -204,11 +208,12 @@ def _route_remainder(flux, net_outflow, fixed_mask, graph):
 
 @numba.njit(cache=True)
 def _spanning_tree(indptr, indices, roots):
-    """Breadth-first order (N,) and parent (N,) (-1 at roots and unreached particles)."""
+    """Breadth-first order (N,) and parent (N,) (-1 at roots and unreached particles), of the
+    pattern's index dtype."""
     n = indptr.shape[0] - 1
-    parent = np.full(n, -1, dtype=np.int64)
+    parent = np.full(n, -1, dtype=indices.dtype)
     seen = np.zeros(n, dtype=np.bool_)
-    order = np.empty(n, dtype=np.int64)
+    order = np.empty(n, dtype=indices.dtype)
     head = tail = 0
     for r in roots:
         seen[r] = True

@@ -26,9 +26,10 @@ linear M on a reasonable cloud moves it by a few per cent; a steep front is cut 
 @numba.njit(cache=True)
 def flux_positions(left, right, offsets, neighbours, flux_indptr, flux_indices):
     """CSR (indptr (F+1,), positions) of every face's entries of the flux matrix, relative to
-    the start of its row: a, b, then a's face neighbours and b's in stencil order."""
+    the start of its row: a, b, then a's face neighbours and b's in stencil order. The indptr
+    has the flux pattern's dtype (its last value is the bound that pattern was typed by)."""
     n_faces = left.shape[0]
-    indptr = np.zeros(n_faces + 1, dtype=np.int64)
+    indptr = np.zeros(n_faces + 1, dtype=flux_indptr.dtype)
     for f in range(n_faces):
         a, b = left[f], right[f]
         indptr[f + 1] = indptr[f] + 2 + (offsets[a + 1] - offsets[a]) + \

@@ -1,21 +1,39 @@
 """Sparsity patterns of the face-flux forms: the flux matrix (faces x particles) and the
-system matrix, with the positions of every flux entry in the system's rows."""
+system matrix, with the positions of every flux entry in the system's rows.
+
+Every array is of :func:`resim.meshless.sparsity.index_dtype` for the largest value it can
+hold (int32 below 2^31 entries), indptr and indices of one pattern alike (scipy.sparse
+takes them as they are)."""
 
 import numba
 import numpy as np
 
+from ..sparsity import index_dtype
 
-@numba.njit(cache=True)
+
 def flux_pattern(left, right, offsets, neighbours):
     """CSR (indptr (F+1,), indices) of every face's columns, ascending: a, b and their face
     neighbours (each particle's neighbours are ascending; the two lists are merged)."""
+    return _flux_pattern(left, right, offsets, neighbours,
+                         index_dtype(flux_entries_bound(left, right, offsets)))
+
+
+def flux_entries_bound(left, right, offsets):
+    """The most entries the flux matrix can have: 2 + both particles' neighbour counts per
+    face."""
+    counts = np.diff(offsets)
+    return 2 * left.size + int(counts[left].sum()) + int(counts[right].sum())
+
+
+@numba.njit(cache=True)
+def _flux_pattern(left, right, offsets, neighbours, index_type):
     nf = left.shape[0]
-    indptr = np.zeros(nf + 1, dtype=np.int64)
+    indptr = np.zeros(nf + 1, dtype=index_type)
     total = 0
     for f in range(nf):
         total += 2 + (offsets[left[f] + 1] - offsets[left[f]]) + \
             (offsets[right[f] + 1] - offsets[right[f]])
-    columns = np.empty(total, dtype=np.int64)
+    columns = np.empty(total, dtype=index_type)
     kept = 0
     for f in range(nf):
         a, b = left[f], right[f]
@@ -55,15 +73,19 @@ def system_pattern(n, left, right, flux_indptr, flux_indices):
     """The system matrix pattern (indptr (N+1,), indices; row I: the columns of every face of
     I, and I) and the positions in it of every flux-matrix entry for the face's left and
     right rows (nnz_F,) each."""
-    order = np.argsort(np.concatenate([left, right]), kind="stable")
-    faces_of = np.concatenate([np.arange(left.size), np.arange(left.size)])[order]
-    starts = np.searchsorted(np.concatenate([left, right])[order], np.arange(n + 1))
-    return _system_pattern(n, left, starts.astype(np.int64), faces_of.astype(np.int64),
-                           flux_indptr, flux_indices)
+    ends = np.concatenate([left, right])
+    order = np.argsort(ends, kind="stable")
+    starts = np.searchsorted(ends[order], np.arange(n + 1)).astype(np.int64)
+    del ends
+    faces_of = (order % max(left.size, 1)).astype(index_dtype(left.size))
+    del order
+    largest = n + 2 * flux_indices.size          # a row: its diagonal and its faces' entries
+    return _system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices,
+                           index_dtype(largest))
 
 
 @numba.njit(cache=True)
-def _system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices):
+def _system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices, index_type):
     seen = -np.ones(n, dtype=np.int64)
     position = np.zeros(n, dtype=np.int64)
     counts = np.zeros(n + 1, dtype=np.int64)
@@ -78,10 +100,10 @@ def _system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices):
                     seen[column] = i
                     count += 1
         counts[i + 1] = count
-    indptr = np.cumsum(counts)
-    indices = np.empty(indptr[-1], dtype=np.int64)
-    left_position = np.empty(flux_indices.shape[0], dtype=np.int64)
-    right_position = np.empty(flux_indices.shape[0], dtype=np.int64)
+    indptr = np.cumsum(counts).astype(index_type)
+    indices = np.empty(indptr[-1], dtype=index_type)
+    left_position = np.empty(flux_indices.shape[0], dtype=index_type)
+    right_position = np.empty(flux_indices.shape[0], dtype=index_type)
     seen[:] = -1
     for i in range(n):                          # pass 2: sorted rows, then positions
         m = indptr[i]
@@ -111,7 +133,7 @@ def _system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices):
 @numba.njit(cache=True)
 def diagonal_positions(indptr, indices):
     n = indptr.shape[0] - 1
-    out = np.empty(n, dtype=np.int64)
+    out = np.empty(n, dtype=indptr.dtype)
     for i in range(n):
         out[i] = indptr[i] + np.searchsorted(indices[indptr[i]:indptr[i + 1]], i)
     return out
