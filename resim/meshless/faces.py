@@ -28,6 +28,11 @@ TOLERANCE = 1e-10
 
 MAX_RETRIES = 6
 
+CHUNK_PARTICLES = 65536
+"""Particles clipped per call of the cell kernel in its first pass: its slot arrays, 20 or
+so slots per particle and 2 d floats per slot, stay at ~40 MB (2D) instead of ~650 MB for
+10^6 particles (:func:`_clipped_in_chunks`)."""
+
 
 @dataclass(frozen=True, eq=False)
 class VirtualFaces:
@@ -85,14 +90,9 @@ def virtual_faces(cloud):
     lower, upper = cloud.lower / scale, cloud.upper / scale
     kernel = cells2d.clip_cells if d == 2 else cells3d.clip_cells
     tolerance = TOLERANCE * cloud.spacing
-    n = cloud.n_particles
     width = cloud.smoothing_ratio * cloud.local_spacing
-    everyone = np.arange(n, dtype=np.int64)
-    slot_area, slot_centroid, volumes, side_area, side_centroid, radius, complete = kernel(
-        points, everyone, cloud.neighbour_offsets, cloud.neighbour_indices, width, lower, upper,
-        tolerance)
-    slots = [(np.repeat(everyone, cloud.neighbour_counts()), cloud.neighbour_indices, slot_area,
-              slot_centroid)]
+    volumes, side_area, side_centroid, radius, complete, slots = _clipped_in_chunks(
+        kernel, points, cloud, width, lower, upper, tolerance)
     redo = np.flatnonzero(~complete)
     tree = cKDTree(points) if redo.size else None
     for _ in range(MAX_RETRIES):
@@ -112,6 +112,35 @@ def virtual_faces(cloud):
     factor = float(np.prod(scale))
     return VirtualFaces(left, right, factor * area / scale, centroid * scale, factor * volumes,
                         factor * side_area / np.repeat(scale, 2), side_centroid * scale)
+
+
+def _clipped_in_chunks(kernel, points, cloud, width, lower, upper, tolerance):
+    """The first pass of the cell kernel over every particle, :data:`CHUNK_PARTICLES` at a time:
+    (volumes (N,), side_area, side_centroid, radius (N,), complete (N,), [slot piece]), the
+    slot piece (rows, columns, area, centroid) holding only the slots with a face
+    (:func:`_real`), in slot order: the kernel's values, each cell computed alone, as one
+    pass over all particles gives them, without its (P, d) slot arrays (P ~ 20 N)."""
+    n, d = cloud.n_particles, cloud.dimension
+    offsets, indices = cloud.neighbour_offsets, cloud.neighbour_indices
+    volumes, radius = np.empty(n), np.empty(n)
+    side_area, side_centroid = np.empty((n, 2 * d)), np.empty((n, 2 * d, d))
+    complete = np.empty(n, dtype=np.bool_)
+    pieces = []
+    threshold = TOLERANCE * cloud.spacing ** (d - 1)
+    chunk = CHUNK_PARTICLES
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        first, last = offsets[start], offsets[stop]
+        particles = np.arange(start, stop, dtype=np.int64)
+        found = kernel(points, particles, offsets[start:stop + 1] - first,
+                       indices[first:last], width[start:stop], lower, upper, tolerance)
+        volumes[start:stop], side_area[start:stop], side_centroid[start:stop] = found[2:5]
+        radius[start:stop], complete[start:stop] = found[5:7]
+        real = np.flatnonzero(_real(found[0], threshold))
+        rows = np.repeat(particles, np.diff(offsets[start:stop + 1]))
+        pieces.append((rows[real], indices[first + real], found[0][real], found[1][real]))
+    merged = tuple(np.concatenate([piece[k] for piece in pieces]) for k in range(4))
+    return volumes, side_area, side_centroid, radius, complete, [merged]
 
 
 def _faces_1d(cloud):

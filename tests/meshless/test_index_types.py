@@ -1,17 +1,20 @@
 """The memory-saving paths of the meshless layer give what the plain ones give, bit for bit:
-int32 index arrays against int64 ones (forced by an int32 limit below every value)."""
+int32 index arrays against int64 ones (forced by an int32 limit below every value), and the
+cell kernel's first pass in chunks against one pass over every particle."""
 
 import numpy as np
 import pytest
 
 from resim import perturbed_lattice
+from resim.meshless import faces as faces_module
 from resim.meshless import sparsity
+from resim.meshless.faces import virtual_faces
 from resim.meshless.refined import refined_lattice
 from resim.meshless.schemes.conservative import ConservativeScheme
 
 CLOUDS = {
     "2D jittered": lambda: perturbed_lattice([0, 0], [1, 1], 1 / 16, 0.4, seed=3),
-    # cells the neighbour lists cannot close: a retry pass
+    # cells the neighbour lists cannot close: the retry pass after the chunked one
     "2D short support": lambda: perturbed_lattice([0, 0], [1, 1], 1 / 16, 0.4, seed=3,
                                                   smoothing_ratio=0.6),
     "2D refined": lambda: refined_lattice([0, 0], [1, 1], 1 / 8, [[0.3, 0.4]], 4, 0.4,
@@ -77,3 +80,14 @@ def test_int32_patterns_give_the_int64_scheme_bit_for_bit(label, monkeypatch):
         assert np.array_equal(narrow_matrix.data, wide_matrix.data)
         assert (narrow_matrix != wide_matrix).nnz == 0
 
+
+@pytest.mark.parametrize("label", sorted(CLOUDS))
+def test_chunked_first_pass_gives_the_one_pass_faces_bit_for_bit(label, monkeypatch):
+    cloud = CLOUDS[label]()
+    monkeypatch.setattr(faces_module, "CHUNK_PARTICLES", cloud.n_particles + 1)
+    whole = virtual_faces(cloud)
+    monkeypatch.setattr(faces_module, "CHUNK_PARTICLES", 7)       # many chunks, a short last
+    chunked = virtual_faces(cloud)
+    assert whole.n_faces == chunked.n_faces > 0
+    for name in ("left", "right", "area", "centroid", "volumes", "side_area", "side_centroid"):
+        assert np.array_equal(getattr(whole, name), getattr(chunked, name)), name
