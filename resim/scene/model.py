@@ -18,7 +18,6 @@ makes the particle cloud of a :class:`Particles` recipe and
 :meth:`ReservoirModel.rock` evaluates the fields at its particles as a :class:`Rock`.
 """
 
-import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +26,9 @@ import numpy as np
 
 from ..meshless.generators import (DEFAULT_SMOOTHING_RATIO, inclusion_lattice, lattice,
                                    perturbed_lattice)
+from .memory import (MEMORY_BASE, MEMORY_PER_PARTICLE, MEMORY_SHARE, check_memory,  # noqa: F401
+                     machine_memory, particle_count)
+from .point_cloud import check_own_points, point_cloud
 from .property_fields import (PERMEABILITY_TYPES, POROSITY_TYPES, ConstantField, InclusionField,
                               isotropic_tensors, read_field)
 from .toml_values import (check_keys, check_range, read_quantities, read_quantity, read_table,
@@ -49,10 +51,12 @@ class Rock:
     porosity: np.ndarray
     permeability: np.ndarray
     thickness: float
+    volumes: np.ndarray | None = None   # (N,) [m**d] the particles' own, from a points file
 
     def bulk_volumes(self, volumes):
-        """(N,) bulk volumes [m**3] of particle volumes (N,) [m**d]: times the thickness in 2D."""
-        return volumes * self.thickness
+        """(N,) bulk volumes [m**3] of particle volumes (N,) [m**d] (the operator's), times
+        the thickness in 2D; the particles' own volumes instead when they came with them."""
+        return (volumes if self.volumes is None else self.volumes) * self.thickness
 
     def pore_volumes(self, volumes):
         """(N,) pore volumes porosity * bulk volume [m**3] of particle volumes (N,) [m**d]."""
@@ -107,15 +111,19 @@ class Particles:
 
     spacing dx [m]; jitter: interior offsets up to jitter*dx (0 = regular
     lattice); smoothing: c = h/dx; layout "cell" (points at cell centres) or
-    "vertex" (points on the box boundary too); seed of the jitter.
+    "vertex" (points on the box boundary too); seed of the jitter. ``points``: the user's
+    own particles (:class:`resim.scene.point_cloud.PointData`, from ``[particles] file``
+    or arrays) instead of a lattice; spacing is then the nominal spacing of the kernel
+    schemes (None: estimated, :func:`resim.meshless.generators.estimated_spacing`).
     """
 
-    spacing: float
+    spacing: float | None = None
     jitter: float = 0.0
     smoothing: float = DEFAULT_SMOOTHING_RATIO
     layout: str = "cell"
     seed: int = 0
     max_memory: float | None = None     # [bytes] allowed for the run (None: MEMORY_SHARE of RAM)
+    points: object = None               # PointData of the user's particles, or None
 
 
 @dataclass
@@ -149,6 +157,8 @@ class ReservoirModel:
         """
         check_particles(self, particles)
         lower, upper = self.geometry.lower, self.geometry.upper
+        if particles.points is not None:
+            return point_cloud(particles, lower, upper)
         inclusion = self.inclusion
         if inclusion is not None:
             return inclusion_lattice(lower, upper, particles.spacing, inclusion.centre,
@@ -164,22 +174,27 @@ class ReservoirModel:
     def build(self, particles):
         """(cloud, rock) of the model for a :class:`Particles` recipe."""
         cloud = self.build_cloud(particles)
-        return cloud, self.rock(cloud)
+        return cloud, self.rock(cloud, particles.points)
 
-    def rock(self, cloud):
-        """:class:`Rock` of the model at the particles of ``cloud``."""
+    def rock(self, cloud, points=None):
+        """:class:`Rock` of the model at the particles of ``cloud``; the per-point porosity,
+        permeability and volumes of ``points`` (PointData) replace the model's fields."""
         if cloud.dimension != self.dimension:
             raise ValueError(f"the cloud is {cloud.dimension}D but the model is {self.dimension}D")
         lower, upper = self.geometry.lower, self.geometry.upper
-        porosity = self.porosity.sample(cloud, lower, upper)
+        own = points if points is not None else None
+        porosity = own.porosity if own is not None and own.porosity is not None else \
+            self.porosity.sample(cloud, lower, upper)
         _check_porosity(porosity)
-        permeability = self.permeability.sample(cloud, lower, upper)
+        permeability = own.permeability if own is not None and own.permeability is not None \
+            else self.permeability.sample(cloud, lower, upper)
         if permeability.ndim == 1:
             permeability = isotropic_tensors(permeability, cloud.dimension)
         _check_positive_definite(permeability)
         _check_permeability_size(permeability)
         thickness = self.geometry.thickness if self.dimension == 2 else 1.0
-        return Rock(porosity, permeability, thickness)
+        return Rock(porosity, permeability, thickness,
+                    None if own is None else own.volumes)
 
 
 def load_model(path):
@@ -232,64 +247,14 @@ def read_rock(table, geometry, base_dir, where="rock"):
     return porosity, permeability
 
 
-MEMORY_BASE = 400 * 2**20
-"""Bytes of a run before its first particle (Python, numpy, scipy, numba, h5py)."""
-
-MEMORY_PER_PARTICLE = {1: 2400, 2: 2400, 3: 16000}
-"""Peak bytes per particle of a two-phase run by dimension, measured with
-``/usr/bin/time -v``: 2D quarter five-spot 459 MB at 40,000 particles and 734 MB at
-160,000 (2.3 kB each); 3D box 737 MB at 21,600 particles (15.6 kB each above
-:data:`MEMORY_BASE`); 1D is taken as 2D. Rounded up."""
-
-MEMORY_SHARE = 0.8
-"""Share of the machine's physical memory a run may plan to use unless
-``particles.max_memory`` says otherwise."""
-
-
-def particle_count(model, particles):
-    """(particles per axis (d,), total) of the recipe on the model box."""
-    per_axis = np.rint(model.geometry.lengths / particles.spacing).astype(np.int64)
-    if particles.layout == "vertex":
-        per_axis = per_axis + 1
-    return per_axis, int(np.prod(per_axis))
-
-
-def machine_memory():
-    """Physical memory of this machine [bytes] (None where the OS does not say)."""
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
-def check_memory(model, particles, where="particles"):
-    """Raise ValueError with the numbers when the cloud would need more memory than the
-    run may use (``particles.max_memory``, else :data:`MEMORY_SHARE` of the machine's)."""
-    per_axis, count = particle_count(model, particles)
-    dimension = len(per_axis)
-    needed = MEMORY_BASE + MEMORY_PER_PARTICLE[dimension] * count
-    limit = particles.max_memory
-    machine = machine_memory()
-    if limit is None:
-        if machine is None:
-            return
-        limit = MEMORY_SHARE * machine
-    if needed <= limit:
-        return
-    fits = (limit - MEMORY_BASE) / MEMORY_PER_PARTICLE[dimension]
-    spacing = float(np.prod(model.geometry.lengths) / max(fits, 1.0)) ** (1.0 / dimension)
-    limit_text = (f"particles.max_memory = {limit / 2**30:.3g} GiB" if particles.max_memory
-                  else f"{MEMORY_SHARE:.0%} of this machine's {machine / 2**30:.3g} GiB")
-    raise ValueError(f"{where}.spacing: {particles.spacing:g} m gives {count:.4g} particles "
-                     f"({' x '.join(str(n) for n in per_axis)}), which need about "
-                     f"{needed / 2**30:.3g} GiB; the run may use {limit_text}. Use a spacing "
-                     f"of at least {spacing:.3g} m, or set {where}.max_memory (e.g. "
-                     f"\"{needed / 2**30 * 1.2:.0f} GiB\") on a machine that has it")
-
-
 def check_particles(model, particles, where="particles"):
     """Raise ValueError if the :class:`Particles` recipe cannot tile the model box, or if
     its cloud would not fit in memory (:func:`check_memory`)."""
+    if particles.points is not None:
+        return check_own_points(model, particles, where)
+    if particles.spacing is None:
+        raise ValueError(f"{where}.spacing: missing; a generated lattice needs its spacing "
+                         f"(or give {where}.file with the particles' positions)")
     check_range(particles.spacing, f"{where}.spacing", 0.0, lower_open=True)
     ratio = model.geometry.lengths / particles.spacing
     if np.any(np.abs(ratio - np.rint(ratio)) > 1e-6 * ratio) or np.any(np.rint(ratio) < 2):

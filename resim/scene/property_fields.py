@@ -19,6 +19,8 @@ type               field
 ``inclusion``      ``inclusion`` in the sphere |r - centre| <= radius (particles
                    of region 1 and on the interface), ``background`` elsewhere
 ``file``           a .npy array of cell values on a regular grid over the box
+``samples``        scattered samples (x, y[, z], value) interpolated onto the
+                   particles (:mod:`resim.scene.sampled_field`)
 =================  ===========================================================
 """
 
@@ -221,8 +223,8 @@ def isotropic_tensors(values, dimension):
 
 # ---------------------------------------------------------------------------- reading from TOML
 
-POROSITY_TYPES = ("constant", "lognormal", "inclusion", "file")
-PERMEABILITY_TYPES = ("constant", "anisotropic", "lognormal", "inclusion", "file")
+POROSITY_TYPES = ("constant", "lognormal", "inclusion", "file", "samples")
+PERMEABILITY_TYPES = ("constant", "anisotropic", "lognormal", "inclusion", "file", "samples")
 DEFAULT_FILE_UNITS = {"permeability": "mD", "dimensionless": "dimensionless"}
 
 
@@ -239,7 +241,8 @@ def read_field(spec, where, dimension, types, lower, upper, base_dir):
         return ConstantField(_positive_value(to_si(spec, dimension, where), where))
     kind = read_choice(spec, "type", types, where)
     reader = {"constant": _read_constant, "anisotropic": _read_anisotropic,
-              "lognormal": _read_lognormal, "inclusion": _read_inclusion, "file": _read_file}[kind]
+              "lognormal": _read_lognormal, "inclusion": _read_inclusion, "file": _read_file,
+              "samples": _read_samples}[kind]
     return reader(spec, where, dimension, np.asarray(lower, float), np.asarray(upper, float), base_dir)
 
 
@@ -308,6 +311,19 @@ def _read_file(spec, where, dimension, lower, upper, base_dir):
     return FileField(values, path,
                      read_choice(spec, "interpolation", INTERPOLATIONS, where, default="nearest"),
                      unit)
+
+
+def _read_samples(spec, where, dimension, lower, upper, base_dir):
+    from .sampled_field import INTERPOLATIONS as SAMPLE_INTERPOLATIONS
+    from .sampled_field import read_sampled_field
+
+    check_keys(spec, where, {"type", "path", "unit", "interpolation"}, required=("path",))
+    unit = read_text(spec, "unit", where, default=DEFAULT_FILE_UNITS.get(dimension, "dimensionless"))
+    factor = unit_factor(unit, dimension, key_name(where, "unit"))
+    return read_sampled_field(Path(base_dir) / read_text(spec, "path", where), unit, factor,
+                              read_choice(spec, "interpolation", SAMPLE_INTERPOLATIONS, where,
+                                          default="linear"),
+                              len(lower), dimension == "permeability", key_name(where, "path"))
 
 
 def _load_grid_values(path, key, dimension):

@@ -23,6 +23,8 @@ from .case import (FACES, TRANSPORTS, Case, FaceBoundary, FaceType, Initial, Ini
                    DEFAULT_INITIAL_PRESSURE)
 from .effect_sections import SECTION_KEYS, read_effects
 from .model import LAYOUTS, Particles, load_model, read_model
+from .point_cloud import read_points_file
+from .units import unit_factor
 from .toml_values import (check_keys, key_name, read_choice, read_flag, read_integer,
                           read_quantities, read_quantity, read_table, read_tables, read_text)
 
@@ -96,7 +98,8 @@ def read_case(data, model, path=None, text=""):
         boundary=[read_face(table, model.dimension, f"boundary[{index}]")
                   for index, table in enumerate(read_tables(data, "boundary", ""))],
         schedule=read_mode_schedule(data, mode, effects),
-        particles=read_particles(read_table(data, "particles", "")),
+        particles=read_particles(read_table(data, "particles", ""), "particles", model,
+                                 Path(path).parent if path is not None else None),
         numerics=read_numerics(read_table(data, "numerics", "", default={}), effects),
         initial=read_initial(read_table(data, "initial", "", default={}), relperm,
                              model.dimension),
@@ -201,10 +204,13 @@ def read_schedule(table, where="schedule"):
     )
 
 
-def read_particles(table, where="particles"):
-    """:class:`~resim.scene.model.Particles` of the [particles] table."""
-    check_keys(table, where, {"spacing", "jitter", "smoothing", "layout", "seed", "max_memory"},
-               required=("spacing",))
+def read_particles(table, where="particles", model=None, base_dir=None):
+    """:class:`~resim.scene.model.Particles` of the [particles] table: a lattice recipe, or
+    the user's own points from ``file`` (relative to ``base_dir``; see
+    :mod:`resim.scene.point_cloud`)."""
+    if "file" in table:
+        return _read_own_particles(table, where, model, base_dir)
+    check_keys(table, where, LATTICE_KEYS, required=("spacing",))
     defaults = Particles(spacing=1.0)
     return Particles(
         spacing=read_quantity(table, "spacing", "length", where),
@@ -215,6 +221,30 @@ def read_particles(table, where="particles"):
         seed=read_integer(table, "seed", where, default=defaults.seed, minimum=0),
         max_memory=read_quantity(table, "max_memory", "memory", where, default=None),
     )
+
+
+LATTICE_KEYS = {"spacing", "jitter", "smoothing", "layout", "seed", "max_memory"}
+FILE_KEYS = {"file", "permeability_unit", "spacing", "smoothing", "max_memory"}
+
+
+def _read_own_particles(table, where, model, base_dir):
+    lattice_only = sorted(set(table) & (LATTICE_KEYS - FILE_KEYS))
+    if lattice_only:
+        raise ValueError(f"{where}.{lattice_only[0]}: a cloud read from {where}.file is the "
+                         f"file's points; {lattice_only[0]!r} belongs to a generated lattice")
+    check_keys(table, where, FILE_KEYS, required=("file",))
+    unit = read_text(table, "permeability_unit", where, default="mD")
+    factor = unit_factor(unit, "permeability", f"{where}.permeability_unit")
+    path = Path(base_dir or Path.cwd()) / read_text(table, "file", where)
+    points = read_points_file(path, model.dimension, factor, f"{where}.file")
+    points.permeability_unit = unit
+    defaults = Particles()
+    return Particles(
+        spacing=read_quantity(table, "spacing", "length", where, default=None),
+        smoothing=read_quantity(table, "smoothing", "dimensionless", where,
+                                default=defaults.smoothing),
+        max_memory=read_quantity(table, "max_memory", "memory", where, default=None),
+        points=points)
 
 
 def read_numerics(table, effects, where="numerics"):

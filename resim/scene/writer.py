@@ -25,6 +25,7 @@ from .. import __version__
 from ..fluids.relperm import CoreyRelPerm, TableRelPerm
 from .property_fields import (AnisotropicField, ConstantField, FileField, InclusionField,
                               LognormalField)
+from .sampled_field import SampledField
 from .units import DIMENSIONS
 
 
@@ -56,11 +57,7 @@ def case_to_scene(case):
     schedule = _schedule_table(case.schedule)
     if schedule:
         scene["schedule"] = schedule
-    scene["particles"] = _without_none({
-        "spacing": quantity(case.particles.spacing, "length"),
-        "jitter": float(case.particles.jitter), "smoothing": float(case.particles.smoothing),
-        "layout": case.particles.layout, "seed": int(case.particles.seed),
-        "max_memory": quantity(case.particles.max_memory, "memory")})
+    scene["particles"] = particles_table(case.particles)
     scene["numerics"] = _numerics_table(case.numerics)
     scene["initial"] = _initial_table(case.initial)
     for name, parameters in case.effects.items():
@@ -83,6 +80,23 @@ def quantity(value, dimension):
 def quantities(values, dimension):
     """A list of :func:`quantity` of an array."""
     return [quantity(value, dimension) for value in np.asarray(values, dtype=float).ravel()]
+
+
+def particles_table(particles):
+    """The ``[particles]`` table: a lattice recipe, or the file of the user's own points."""
+    common = {"spacing": quantity(particles.spacing, "length"),
+              "smoothing": float(particles.smoothing),
+              "max_memory": quantity(particles.max_memory, "memory")}
+    points = particles.points
+    if points is None:
+        return _without_none({**common, "jitter": float(particles.jitter),
+                              "layout": particles.layout, "seed": int(particles.seed)})
+    if points.path is None:
+        raise TypeError("particles.points: particles given as arrays have no scene form; "
+                        "write them to a file (CSV or .npy, see resim.scene.point_cloud) and "
+                        "give [particles] file")
+    return _without_none({"file": str(Path(points.path).resolve()),
+                          "permeability_unit": points.permeability_unit, **common})
 
 
 def model_table(model):
@@ -127,6 +141,9 @@ def field_table(field, dimension, where):
                             "form; give unit= (e.g. 'mD')")
         return _without_none({"type": "file", "path": str(Path(field.path).resolve()),
                               "unit": field.unit, "interpolation": field.interpolation})
+    if isinstance(field, SampledField):
+        return {"type": "samples", "path": str(Path(field.path).resolve()), "unit": field.unit,
+                "interpolation": field.interpolation}
     raise TypeError(f"{where}: a {type(field).__name__} has no scene form; use one of the "
                     "field types of resim.scene.property_fields")
 
@@ -219,11 +236,13 @@ def _header(case):
              f"{datetime.now(timezone.utc).isoformat(timespec='seconds')}"]
     if case.path is not None:
         lines.append(f"# From the scene {Path(case.path).resolve()}")
-    for where, field in (("rock.porosity", case.model.porosity),
-                         ("rock.permeability", case.model.permeability)):
-        if isinstance(field, FileField) and Path(field.path).is_file():
-            digest = hashlib.sha256(Path(field.path).read_bytes()).hexdigest()
-            lines.append(f"# {where}: {Path(field.path).resolve()} sha256 {digest}")
+    files = [("rock.porosity", getattr(case.model.porosity, "path", None)),
+             ("rock.permeability", getattr(case.model.permeability, "path", None)),
+             ("particles.file", getattr(case.particles.points, "path", None))]
+    for where, path in files:
+        if path is not None and Path(path).is_file():
+            digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+            lines.append(f"# {where}: {Path(path).resolve()} sha256 {digest}")
     return "\n".join(lines) + "\n\n"
 
 
