@@ -78,6 +78,7 @@ def main(argv=None):
                        progress=False, retries=0)
         wall = time.perf_counter() - started
         walls = [s["wall_seconds"] for s in result.statuses.values()]
+        runs = [s.get("run_seconds", s["wall_seconds"]) for s in result.statuses.values()]
         ideal = args.members * t1 / args.workers
         overhead = (args.workers * wall - sum(walls)) / args.members
         print(f"{args.members} members at {args.spacing:g} m on {args.workers} workers "
@@ -85,8 +86,10 @@ def main(argv=None):
         print(f"one member in-process t1 = {t1:.3f} s; ideal members * t1 / workers = "
               f"{ideal:.2f} s")
         print(f"study wall {wall:.2f} s = {wall / ideal:.3f} x ideal; member wall in the "
-              f"workers {sum(walls) / len(walls):.3f} s on average; engine overhead "
-              f"{overhead:.3f} s per member")
+              f"workers {sum(walls) / len(walls):.3f} s on average (the run itself "
+              f"{sum(runs) / len(runs):.3f} s, first {walls[0]:.3f} s, median "
+              f"{sorted(walls)[len(walls) // 2]:.3f} s); engine overhead {overhead:.3f} s "
+              "per member")
     finally:
         shutil.rmtree(directory, ignore_errors=True)
 
