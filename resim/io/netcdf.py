@@ -10,6 +10,9 @@ File layout (HDF5-based NetCDF-4 written with h5netcdf; read with :func:`open_re
   not ``"seconds since start"``, which xarray's CF decoder rejects (its reference is no date);
 * static per-particle variables from :data:`STATIC_VARIABLES` (volume, porosity, ...);
 * one variable per entry of :data:`RECORD_VARIABLES`, each with ``time`` first;
+* the per-step well series (:mod:`resim.io.well_series`): one row per transport step on the
+  unlimited dimension ``well_step`` (``step_time`` [s], ``step_pvi``, ``well_step_*`` per
+  well), written with the report that follows the steps;
 * every variable carries ``units`` and ``long_name``; global attributes are strings.
 
 Sign convention for well rates: positive = produced out of the reservoir, negative = injected
@@ -19,9 +22,13 @@ into the reservoir (they are net of it). Counters (``pressure_solves``, ``time_s
 cumulative since the start. A record may omit variables: floats are then stored as NaN and
 integers as :data:`MISSING_INTEGER`.
 
-Crash safety: the file is opened, extended by one record, flushed and closed inside every
-append, so between appends it is a complete, closed file that any reader can open, and a
-crash (even ``kill -9``) loses nothing already written. Appends write HDF5 directly
+Crash safety: the file is opened, extended, flushed and closed at every write, so between
+writes it is a complete, closed file that any reader can open, and a crash (even ``kill
+-9``) loses nothing already written. A writer writes at every append, or (``write_every``
+> 0, as ``resim.run`` does: :data:`WRITE_EVERY`) keeps the records in memory and writes them
+together once that many seconds have passed since its last write (and at the end): a crash
+then loses at most the records of those seconds, which a restart computes again. Writes go
+to HDF5 directly
 (:mod:`resim.io.record_append`: every time-extended dataset resized together, so the
 unlimited ``time`` dimension has one size for every reader); h5netcdf creates the file and
 reads it. The record's time is written last,
@@ -57,15 +64,25 @@ import xarray as xr
 
 from .file_errors import FileBusy, cause, is_lock_error, writing
 from .guard import FileIdentity, OutputError, check_room
-from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, FORMAT_VERSION, MISSING_INTEGER,
+from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, MISSING_INTEGER,
                      RATE_SIGN, RECORD_VARIABLES, STATIC_VARIABLES, TIME_SPEC, WELL_CONTROLS,
                      WELL_SPEC, VariableSpec, check_global_attrs, check_is_time_series,
                      check_particle_attrs, check_positions, check_record, check_time,
                      check_variable_attrs, check_well_names, complete_records,
-                     coordinate_spec, record_checksum)
-from .record_append import RAW_CHUNK_CACHE, RecordFile, SeriesLayout
+                     record_checksum)
+from .record_append import RAW_CHUNK_CACHE, RecordFile, SeriesLayout, create_file
+from .well_series import STEP_TIME, STEP_VARIABLES, check_rows, rows_after
 
 log = logging.getLogger("resim")
+
+FORMAT_VERSION = "4"
+"""4: the per-step well series (dimension ``well_step``); 3: records carry the state at the
+start of their pressure interval (interval_*)."""
+WRITE_EVERY = 2.0
+"""[s] wall time a run's records wait in memory before they are written together (the first
+at once): one open of the file per write instead of one per report."""
+PENDING_BYTES = 64 << 20
+"""Records waiting in memory beyond this many bytes are written at once."""
 
 
 RETRY_DELAYS = (0.05, 0.1, 0.2, 0.4, 0.8)
@@ -92,7 +109,9 @@ class TimeSeriesWriter:
     ``variable_attrs`` maps record variable names to more attributes (e.g. the CF
     ``flag_values`` and ``flag_meanings`` of a code). An existing file is only replaced with
     ``overwrite=True``; continue one with :meth:`reopen`. Whether a path may be written at
-    all is the caller's decision (:mod:`resim.io.guard`).
+    all is the caller's decision (:mod:`resim.io.guard`). ``write_every`` [s]: how long
+    appended records may wait in memory (0: each is written at once; see the module
+    docstring).
 
     Errors of the file system (no room, the file deleted or replaced, permission, damage)
     raise :class:`resim.io.guard.OutputError`, never pass silently; a reader holding the
@@ -101,7 +120,7 @@ class TimeSeriesWriter:
     """
 
     def __init__(self, path, particle_positions, well_names, global_attrs=None,
-                 particle_attrs=None, overwrite=False, variable_attrs=None):
+                 particle_attrs=None, overwrite=False, variable_attrs=None, write_every=0.0):
         positions = check_positions(particle_positions)
         names = check_well_names(well_names)
         statics = check_particle_attrs(particle_attrs or {}, positions.shape[0])
@@ -113,27 +132,37 @@ class TimeSeriesWriter:
         statics_bytes = positions.nbytes + sum(np.asarray(v).nbytes for v in statics.values())
         check_room(path, statics_bytes)
         with writing(path, "creating"):
-            _create_file(path, positions, names, statics, attrs, extra)
-        self._set_layout(path, positions.shape[0], len(names), 0)
+            create_file(path, positions, names, statics,
+                        {"resim_output_version": FORMAT_VERSION, "run_status": STATUS_RUNNING,
+                         **attrs}, extra)
+        self._set_layout(path, positions.shape[0], len(names), 0, 0, write_every)
 
     @classmethod
-    def reopen(cls, path):
-        """A writer appending to the existing time series at ``path``."""
+    def reopen(cls, path, steps_after=None, write_every=0.0):
+        """A writer appending to the existing time series at ``path``; steps_after [s]: the
+        per-step rows after this time are cut at the next write (a restart from it writes
+        them again; None: every complete row is kept)."""
         with _open(path, "r") as f:
             check_is_time_series(f, path)
             n_particles, n_wells = f.dimensions["particle"].size, f.dimensions["well"].size
             n_records = complete_records(f)
+            times = f.variables[STEP_TIME][:] if STEP_TIME in f.variables else np.zeros(0)
+        n_steps = rows_after(times, np.inf if steps_after is None else steps_after)
         writer = cls.__new__(cls)
-        writer._set_layout(path, n_particles, n_wells, n_records)
+        writer._set_layout(path, n_particles, n_wells, n_records, n_steps, write_every)
         return writer
 
-    def _set_layout(self, path, n_particles, n_wells, n_records):
+    def _set_layout(self, path, n_particles, n_wells, n_records, n_steps, write_every):
         self.path = path
         self.n_particles = n_particles
         self.n_wells = n_wells
         self.written = n_records
+        self.steps_written = n_steps
+        self.write_every = float(write_every)
         self.pending = []
         self.last_time = None
+        self._last_write = -np.inf
+        self._busy = False          # the last write found the file held by a reader
         self._layout = None         # the file's time-extended datasets, read at a write
         self._identity = FileIdentity.of(path)
         self._record_bytes = 8 * (len(RECORD_VARIABLES) + 2 +
@@ -147,21 +176,28 @@ class TimeSeriesWriter:
         with _open(self.path, "r") as f:
             return complete_records(f)
 
-    def append(self, time_seconds, record):
-        """Write one record at ``time_seconds`` [s] (> the last time) and close the file.
+    def append(self, time_seconds, record, steps=None):
+        """Append one record at ``time_seconds`` [s] (> the last time), written at once or
+        within ``write_every`` s (the file is closed after every write).
 
         ``record`` maps names of :data:`RECORD_VARIABLES` to arrays: (N,) per particle,
-        (W,) per well, scalars for the field; unknown names raise ValueError. While another
-        process holds the file open the record waits in :attr:`pending`.
+        (W,) per well, scalars for the field; unknown names raise ValueError. ``steps``: the
+        per-step well rows since the last record (name -> (S,) or (S, W) arrays of
+        :data:`resim.io.well_series.STEP_VARIABLES`), or None. While another process holds
+        the file open the record waits in :attr:`pending`.
         """
         values = check_record(record, self.n_particles, self.n_wells)
         time_seconds = check_time(time_seconds)
+        if steps is not None:
+            steps = check_rows(steps, self.n_wells)
         if self.last_time is not None and not time_seconds > self.last_time:
             raise ValueError(f"report times must increase: time_seconds={time_seconds!r} s is "
                              f"not after the last record's {self.last_time!r} s")
-        self.pending.append((time_seconds, values))
+        self.pending.append((time_seconds, values, steps))
         self.last_time = time_seconds
-        self.flush(delays=RETRY_DELAYS if len(self.pending) == 1 else ())
+        waited = clock.monotonic() - self._last_write
+        if waited >= self.write_every or self._pending_bytes() > PENDING_BYTES:
+            self.flush(delays=() if self._busy else RETRY_DELAYS)
 
     def flush(self, delays=RETRY_DELAYS):
         """Write the pending records; True when none is left. ``delays`` [s]: the back-off
@@ -171,8 +207,10 @@ class TimeSeriesWriter:
         for delay in (*delays, None):
             try:
                 self._write_pending()
+                self._busy = False
                 return True
             except FileBusy as busy:
+                self._busy = True
                 if delay is None:
                     log.warning("output %s is held open by another process (%s); %d record(s) "
                                 "kept in memory until it is free", self.path, busy,
@@ -207,20 +245,31 @@ class TimeSeriesWriter:
                               f"{last:.6g} s were not written ({self.written} records are in "
                               "the file); close the reader and continue with --restart")
 
+    def _pending_bytes(self):
+        return sum(self._record_bytes + (0 if steps is None else
+                                         sum(a.nbytes for a in steps.values()))
+                   for _, _, steps in self.pending)
+
     def _write_pending(self, locking=True):
+        """Write every pending record (and its step rows) in one open of the file."""
         self._identity.check(self.path, f"{self.written} records")
-        check_room(self.path, self._record_bytes * len(self.pending))
+        check_room(self.path, self._pending_bytes())
+        records = [(time_seconds, values, record_checksum(time_seconds, values))
+                   for time_seconds, values, _ in self.pending]
+        blocks = [steps for _, _, steps in self.pending if steps is not None]
+        steps = {name: np.concatenate([block[name] for block in blocks])
+                 for name in STEP_VARIABLES} if blocks else None
         with writing(self.path, f"record {self.written}"), \
                 _open(self.path, "a", locking, raw=True) as f:
             if self._layout is None:
                 self._layout = SeriesLayout.of(f)
             series = RecordFile(f, self._layout)    # an interrupted record is overwritten
-            while self.pending:
-                time_seconds, values = self.pending[0]
-                series.append(time_seconds, values, record_checksum(time_seconds, values))
-                f.flush()
-                self.pending.pop(0)
-                self.written = series.n_complete
+            series.append_batch(records, steps, self.steps_written)
+            f.flush()
+        self.pending = []
+        self.written = series.n_complete
+        self.steps_written += 0 if steps is None else len(steps[STEP_TIME])
+        self._last_write = clock.monotonic()
         self._identity = FileIdentity.of(self.path)
 
 
@@ -263,37 +312,6 @@ def _open(path, mode, locking=True, raw=False):
                               ) from None
         raise OutputError(f"cannot open {path!s} with mode {mode!r}: {cause(error)}; the file "
                           "may be damaged") from error
-
-
-def _create_file(path, positions, names, statics, attrs, extra):
-    n_particles, dimension = positions.shape
-    with h5netcdf.File(path, "w") as f:
-        f.dimensions = {"time": None, "particle": n_particles, "well": len(names)}
-        f.attrs.update({"Conventions": "CF-1.8", "resim_output_version": FORMAT_VERSION,
-                        "rate_sign_convention": RATE_SIGN, "run_status": STATUS_RUNNING,
-                        **attrs})
-        time = _create_variable(f, "time", TIME_SPEC, dimension, fillvalue=np.nan)
-        time.attrs["axis"] = "T"
-        _create_variable(f, "well", WELL_SPEC, dimension)[:] = np.array(names, dtype=object)
-        for axis, column in zip(COORDINATE_NAMES, positions.T):
-            _create_variable(f, axis, coordinate_spec(axis), dimension)[:] = column
-        for name, values in statics.items():
-            _create_variable(f, name, STATIC_VARIABLES[name], dimension)[:] = values
-        for name, spec in RECORD_VARIABLES.items():
-            variable = _create_variable(f, name, spec, dimension)
-            variable.attrs.update(extra.get(name, {}))
-        _create_variable(f, "record_checksum", CHECKSUM_SPEC, dimension)
-        f.flush()
-
-
-def _create_variable(f, name, spec, dimension, fillvalue=None):
-    dtype = h5py.string_dtype() if spec.dtype == "str" else spec.dtype
-    variable = f.create_variable(name, spec.dimensions, dtype, fillvalue=fillvalue)
-    variable.attrs["units"] = spec.units.format(dimension=dimension)
-    variable.attrs["long_name"] = spec.long_name
-    if "particle" in spec.dimensions and name not in COORDINATE_NAMES:
-        variable.attrs["coordinates"] = " ".join(COORDINATE_NAMES[:dimension])
-    return variable
 
 
 # ----------------------------------------------------------------------------- reading

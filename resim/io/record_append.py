@@ -1,30 +1,36 @@
-"""Records appended to an open run file with HDF5's own calls (h5py's low-level API).
+"""A run file on disk: created with h5netcdf (:func:`create_file`), records appended with
+HDF5's own calls (h5py's low-level API).
 
-The writer (:class:`resim.io.netcdf.TimeSeriesWriter`) reopens the file at every report so
-that readers can open it between reports; going through h5netcdf there cost ~35 ms a record
+The writer (:class:`resim.io.netcdf.TimeSeriesWriter`) opens the file for each write so
+that readers can open it between writes; going through h5netcdf there cost ~35 ms a record
 at 3600 particles (it looks HDF5 groups up ~800 times a record for dimension sizes and
 padding checks, more than the simulation of a small run took). :class:`RecordFile` opens
-each time-extended dataset once per open and writes a record as NetCDF-4 needs it:
+each extended dataset once per open and writes a batch of records (and the per-step well
+rows that came with them, :mod:`resim.io.well_series`) as NetCDF-4 needs it:
 
-* every dataset that extends along ``time`` (the file's only unlimited dimension: the record
-  variables, ``record_checksum`` and the ``time`` scale) is resized to the new length
-  together, so the dimension's size is that of every variable (netCDF-4 readers take the
+* every dataset that extends along ``time`` (the record variables, ``record_checksum`` and
+  the ``time`` scale) is resized to the new length together, and so is every dataset along
+  ``well_step``, so a dimension's size is that of every variable (netCDF-4 readers take the
   longest variable; xarray the scale);
-* then the values, the record's checksum, and its time last: until the time is written the
-  record's time is the NaN fill value and the record does not count
-  (:func:`resim.io.layout.complete_records`), so the next append overwrites it.
+* then the step rows (``step_time`` last), the records' values, their checksums, and their
+  times last: until the times are written they are the NaN fill value and the records do
+  not count (:func:`resim.io.layout.complete_records`), so the next write overwrites them.
 
 Open the file with :data:`RAW_CHUNK_CACHE` bytes of chunk cache (none): each write then goes
 to the file in the order above instead of in the cache's order when the file is flushed.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
+import h5netcdf
 import h5py
 import numpy as np
 
 from .guard import OutputError
-from .layout import check_increasing, count_complete
+from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, RATE_SIGN, RECORD_VARIABLES,
+                     STATIC_VARIABLES, TIME_SPEC, WELL_SPEC, check_increasing, coordinate_spec,
+                     count_complete)
+from .well_series import STEP_DIMENSION, STEP_TIME, STEP_VARIABLES
 
 RAW_CHUNK_CACHE = 0
 """Bytes of HDF5's raw-data chunk cache (``rdcc_nbytes``) of a file opened to append."""
@@ -32,24 +38,22 @@ RAW_CHUNK_CACHE = 0
 
 @dataclass(frozen=True)
 class SeriesLayout:
-    """The datasets of a run file that extend along ``time`` (its only unlimited dimension:
-    the record variables, ``record_checksum`` and the ``time`` scale), each with its shape
-    without ``time``; read once from the file (:meth:`of`) and kept for every append."""
+    """The datasets of a run file that extend along ``time`` (the record variables,
+    ``record_checksum`` and the ``time`` scale) and along ``well_step`` (the per-step well
+    series and the dimension's scale), each with its shape without the extended axis; read once from the file
+    (:meth:`of`) and kept for every write."""
 
     shapes: dict
-    rows: dict = field(default_factory=dict, compare=False)    # shape -> memory dataspace
+    step_shapes: dict
 
     @classmethod
     def of(cls, f):
         """The layout of an open h5py file."""
-        return cls({name: dataset.shape[1:] for name, dataset in f.items()
-                    if isinstance(dataset, h5py.Dataset) and dataset.maxshape[:1] == (None,)})
-
-    def row_space(self, shape):
-        """The memory dataspace of one record of a variable of ``shape`` (without time)."""
-        if shape not in self.rows:
-            self.rows[shape] = h5py.h5s.create_simple((1, *shape))
-        return self.rows[shape]
+        extended = {name: dataset.shape[1:] for name, dataset in f.items()
+                    if isinstance(dataset, h5py.Dataset) and dataset.maxshape[:1] == (None,)}
+        steps = {name: extended.pop(name) for name in (*STEP_VARIABLES, STEP_DIMENSION)
+                 if name in extended}      # the dimension's own scale is extended with them
+        return cls(extended, steps)
 
 
 class RecordFile:
@@ -60,37 +64,60 @@ class RecordFile:
     def __init__(self, f, layout):
         self.layout = layout
         self._file = f
-        self._datasets = {name: h5py.h5d.open(f.id, name.encode()) for name in layout.shapes}
+        self._datasets = {name: h5py.h5d.open(f.id, name.encode())
+                          for name in (*layout.shapes, *layout.step_shapes)}
         times = self._read_times()
         self.n_complete = count_complete(times)
         self._times = times[:self.n_complete]
 
-    def append(self, time_seconds, values, checksum):
+    def append(self, time_seconds, values, checksum, steps=None, first_step=0):
         """Write the record at ``time_seconds`` [s] (after the last complete one) with
         ``values`` (name -> array of the stored shape without ``time``) and its CRC-32
-        ``checksum`` as record :attr:`n_complete`."""
-        index = self.n_complete
-        check_increasing(self._times, index, time_seconds)
-        missing = sorted(set(values) - set(self._datasets))
+        ``checksum`` as record :attr:`n_complete` (see :meth:`append_batch`)."""
+        self.append_batch([(time_seconds, values, checksum)], steps, first_step)
+
+    def append_batch(self, records, steps=None, first_step=0):
+        """Write ``records`` [(time [s], values, checksum)] as records :attr:`n_complete` on,
+        and ``steps`` (name -> (S, ...) arrays of :data:`STEP_VARIABLES`, or None) as the
+        well step rows ``first_step`` on (the rows after them are cut)."""
+        index, count = self.n_complete, len(records)
+        times = np.array([time_seconds for time_seconds, _, _ in records], dtype=np.float64)
+        check_increasing(self._times, index, float(times[0]))
+        if np.any(np.diff(times) <= 0):
+            raise ValueError(f"report times must increase: {times.tolist()}")
+        names = set().union(*(values for _, values, _ in records))
+        missing = sorted(names - set(self.layout.shapes))
+        if steps is not None and not self.layout.step_shapes:
+            missing.append("well_step series")
         if missing:
             raise OutputError(f"{self._file.filename} has no record variables {missing} (a "
                               "file of another resim version?); nothing was written")
-        for name, dataset in self._datasets.items():
-            dataset.set_extent((index + 1, *self.layout.shapes[name]))
-        for name, value in values.items():
-            self._write_row(name, index, value)
-        self._write_row("record_checksum", index, np.int64(checksum))
-        self._write_row("time", index, np.float64(time_seconds))
-        self._times = np.append(self._times, time_seconds)
-        self.n_complete = index + 1
+        for name, shape in self.layout.shapes.items():
+            self._datasets[name].set_extent((index + count, *shape))
+        if steps is not None:
+            n_steps = first_step + len(steps[STEP_TIME])
+            for name, shape in self.layout.step_shapes.items():
+                self._datasets[name].set_extent((n_steps, *shape))
+            for name in (*[n for n in STEP_VARIABLES if n != STEP_TIME], STEP_TIME):
+                self._write_rows(name, first_step, steps[name], self.layout.step_shapes[name])
+        for name in sorted(names):
+            self._write_rows(name, index, np.stack([values[name] for _, values, _ in records]),
+                             self.layout.shapes[name])
+        self._write_rows("record_checksum", index,
+                         np.array([checksum for _, _, checksum in records], dtype=np.int64),
+                         self.layout.shapes["record_checksum"])
+        self._write_rows("time", index, times, self.layout.shapes["time"])
+        self._times = np.concatenate((self._times, times))
+        self.n_complete = index + count
 
-    def _write_row(self, name, index, value):
-        shape = self.layout.shapes[name]
+    def _write_rows(self, name, index, block, shape):
+        block = np.ascontiguousarray(block)
+        if block.size == 0:
+            return
         space = self._datasets[name].get_space()
-        space.select_hyperslab((index, *[0] * len(shape)), (1, *shape))
-        row = np.ascontiguousarray(value)
-        self._datasets[name].write(self.layout.row_space(shape), space, row,
-                                   _memory_type(row.dtype))
+        space.select_hyperslab((index, *[0] * len(shape)), block.shape)
+        self._datasets[name].write(h5py.h5s.create_simple(block.shape), space, block,
+                                   _memory_type(block.dtype))
 
     def _read_times(self):
         dataset = self._datasets["time"]
@@ -107,3 +134,41 @@ def _memory_type(dtype):
     if dtype not in _MEMORY_TYPES:
         _MEMORY_TYPES[dtype] = h5py.h5t.py_create(dtype)
     return _MEMORY_TYPES[dtype]
+
+
+def create_file(path, positions, names, statics, attrs, extra):
+    """A new run file at ``path`` without records: particle positions (N, d) [m], well names
+    (W,), static per-particle arrays, global attributes (strings) and more attributes of
+    record variables (name -> dict); every record and step variable is created empty."""
+    n_particles, dimension = positions.shape
+    with h5netcdf.File(path, "w") as f:
+        f.dimensions = {"time": None, "particle": n_particles, "well": len(names),
+                        STEP_DIMENSION: None}
+        f.attrs.update({"Conventions": "CF-1.8", "rate_sign_convention": RATE_SIGN, **attrs})
+        time = _create_variable(f, "time", TIME_SPEC, dimension, fillvalue=np.nan)
+        time.attrs["axis"] = "T"
+        _create_variable(f, "well", WELL_SPEC, dimension)[:] = np.array(names, dtype=object)
+        for axis, column in zip(COORDINATE_NAMES, positions.T):
+            _create_variable(f, axis, coordinate_spec(axis), dimension)[:] = column
+        for name, values in statics.items():
+            _create_variable(f, name, STATIC_VARIABLES[name], dimension)[:] = values
+        for name, spec in RECORD_VARIABLES.items():
+            variable = _create_variable(f, name, spec, dimension)
+            variable.attrs.update(extra.get(name, {}))
+        _create_variable(f, "record_checksum", CHECKSUM_SPEC, dimension)
+        for name, spec in STEP_VARIABLES.items():
+            variable = _create_variable(f, name, spec, dimension,
+                                        fillvalue=None if spec.is_integer else np.nan)
+            if name != STEP_TIME:
+                variable.attrs["coordinates"] = STEP_TIME
+        f.flush()
+
+
+def _create_variable(f, name, spec, dimension, fillvalue=None):
+    dtype = h5py.string_dtype() if spec.dtype == "str" else spec.dtype
+    variable = f.create_variable(name, spec.dimensions, dtype, fillvalue=fillvalue)
+    variable.attrs["units"] = spec.units.format(dimension=dimension)
+    variable.attrs["long_name"] = spec.long_name
+    if "particle" in spec.dimensions and name not in COORDINATE_NAMES:
+        variable.attrs["coordinates"] = " ".join(COORDINATE_NAMES[:dimension])
+    return variable

@@ -4,6 +4,7 @@ import xarray as xr
 
 from resim.io.netcdf import (MISSING_INTEGER, RECORD_VARIABLES, STATIC_VARIABLES, TimeSeriesWriter,
                           open_results, read_last_state)
+from resim.io.well_series import STEP_VARIABLES
 
 N_PARTICLES, WELLS = 6, ["INJ", "PROD"]
 DAY = 86400.0
@@ -57,7 +58,8 @@ def test_round_trip_values_units_and_dimensions(tmp_path):
             assert dataset.sizes["time"] == k + 1
             assert np.allclose(dataset["pressure"].values[k], record(k)["pressure"])
     dataset = open_results(path)
-    assert dict(dataset.sizes) == {"time": 3, "particle": N_PARTICLES, "well": 2}
+    assert dict(dataset.sizes) == {"time": 3, "particle": N_PARTICLES, "well": 2,
+                                   "well_step": 0}
     assert np.allclose(dataset["time"].values, [0, DAY, 2 * DAY])
     assert list(dataset["well"].values) == WELLS
     assert np.allclose(dataset["x"].values, positions()[:, 0])
@@ -162,13 +164,16 @@ def test_an_interrupted_append_is_ignored_and_overwritten(tmp_path):
     assert dataset.sizes["time"] == 3 and dataset["time"].values[-1] == 2 * DAY
 
 
-def time_extended_lengths(path):
-    """Length along ``time`` of every dataset that extends along it, as HDF5 stores them."""
+def time_extended_lengths(path, dimension="time"):
+    """Length along ``dimension`` (``time`` or ``well_step``) of every dataset that extends
+    along it, as HDF5 stores them."""
     import h5py
 
+    steps = {*STEP_VARIABLES, "well_step"}
     with h5py.File(path, "r") as f:
         return {name: dataset.shape[0] for name, dataset in f.items()
-                if isinstance(dataset, h5py.Dataset) and dataset.maxshape[:1] == (None,)}
+                if isinstance(dataset, h5py.Dataset) and dataset.maxshape[:1] == (None,) and
+                (name in steps) == (dimension == "well_step")}
 
 
 def test_every_record_variable_has_the_time_dimensions_length(tmp_path):
@@ -214,7 +219,7 @@ def test_an_append_interrupted_after_extending_every_variable_is_cut_back(tmp_pa
 def test_records_pending_behind_a_reader_are_written_in_one_open_in_order(tmp_path):
     path = tmp_path / "run.nc"
     writer = make_writer(path)
-    writer.pending = [(k * DAY, writer_values(k)) for k in range(3)]
+    writer.pending = [(k * DAY, writer_values(k), None) for k in range(3)]
     writer.last_time = 2 * DAY
     assert writer.flush(delays=())
     assert writer.written == 3 and writer.pending == []
@@ -227,3 +232,79 @@ def writer_values(k):
     from resim.io.layout import check_record
 
     return check_record(record(k), N_PARTICLES, len(WELLS))
+
+
+# ---------------------------------------------------------------------------- per-step rows
+
+def step_rows(first, count):
+    """Rows of steps ``first`` .. ``first + count - 1`` ending at 0.1 day each."""
+    k = np.arange(first, first + count, dtype=float)
+    per_well = np.stack([-1e-3 * np.ones_like(k), 1e-4 * k], axis=1)
+    return {"step_time": 0.1 * (k + 1) * DAY, "step_pvi": 1e-3 * (k + 1),
+            "well_step_water_rate": per_well, "well_step_oil_rate": np.abs(per_well[::-1]),
+            "well_step_bhp": np.full((count, 2), 2e7), "well_step_water_cut": per_well * 0,
+            "well_step_control": np.tile([0, 1], (count, 1))}
+
+
+def test_step_rows_are_stored_on_their_own_dimension_with_units(tmp_path):
+    path = tmp_path / "run.nc"
+    writer = make_writer(path)
+    writer.append(0.0, record(0), step_rows(0, 0))
+    writer.append(DAY, record(1), step_rows(0, 10))
+    writer.append(2 * DAY, record(2), step_rows(10, 7))
+    dataset = open_results(path)
+    assert dataset.sizes["well_step"] == 17 and dataset.sizes["time"] == 3
+    assert set(time_extended_lengths(path, "well_step").values()) == {17}
+    assert set(time_extended_lengths(path).values()) == {3}
+    assert np.allclose(dataset["step_time"].values, 0.1 * DAY * np.arange(1, 18), rtol=1e-15)
+    assert np.array_equal(dataset["well_step_oil_rate"].values,
+                          np.concatenate([step_rows(0, 10)["well_step_oil_rate"],
+                                          step_rows(10, 7)["well_step_oil_rate"]]))
+    for name, spec in STEP_VARIABLES.items():
+        assert dataset[name].dims == spec.dimensions, name
+        assert dataset[name].attrs["units"] == spec.units and dataset[name].attrs["long_name"]
+    assert dataset["well_step_control"].dtype.kind == "i"
+    assert dataset["well_step_water_rate"].attrs["units"] == "m3/s"
+    assert dataset["well_step_bhp"].attrs["units"] == "Pa"
+
+
+def test_a_reopen_after_a_time_cuts_the_later_step_rows(tmp_path):
+    # a restart from t = 1.25 day retraces the steps after it: they are written again
+    path = tmp_path / "run.nc"
+    writer = make_writer(path)
+    writer.append(0.0, record(0), step_rows(0, 20))         # steps to 2 days
+    writer = TimeSeriesWriter.reopen(path, steps_after=1.25 * DAY)
+    assert writer.steps_written == 12
+    writer.append(DAY, record(1), step_rows(12, 3))
+    times = open_results(path)["step_time"].values
+    assert np.allclose(times, 0.1 * DAY * np.arange(1, 16), rtol=1e-15)
+    assert set(time_extended_lengths(path, "well_step").values()) == {15}
+
+
+def test_step_rows_must_be_complete_and_increasing(tmp_path):
+    writer = make_writer(tmp_path / "run.nc")
+    rows = step_rows(0, 3)
+    with pytest.raises(ValueError, match="well_step_bhp must have shape"):
+        writer.append(0.0, record(0), {**rows, "well_step_bhp": np.zeros((3, 3))})
+    with pytest.raises(ValueError, match=r"missing \['step_pvi'\]"):
+        writer.append(0.0, record(0), {k: v for k, v in rows.items() if k != "step_pvi"})
+    with pytest.raises(ValueError, match="step_time must be finite and increasing"):
+        writer.append(0.0, record(0), {**rows, "step_time": rows["step_time"][::-1]})
+
+
+def test_buffered_records_wait_for_the_write_interval_and_are_all_written_at_close(tmp_path):
+    path = tmp_path / "run.nc"
+    writer = make_writer(path, write_every=3600.0)
+    writer.append(0.0, record(0), step_rows(0, 2))            # the first is written at once
+    for k in range(1, 4):
+        writer.append(k * DAY, record(k), step_rows(2 * k, 2))
+    assert writer.written == 1 and len(writer.pending) == 3
+    assert open_results(path).sizes["time"] == 1
+    writer.close()
+    dataset = open_results(path)
+    assert writer.written == 4 and writer.pending == []
+    assert np.allclose(dataset["time"].values, DAY * np.arange(4), rtol=0, atol=0)
+    assert dataset.sizes["well_step"] == 8
+    assert np.allclose(dataset["water_saturation"].values[:, 0], [0.0, 0.1, 0.2, 0.3],
+                       rtol=0, atol=1e-15)
+    assert read_last_state(path)[2] == 4                    # checksums verified
