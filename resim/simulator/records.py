@@ -9,6 +9,7 @@ import numpy as np
 
 from .. import __version__
 from ..effects import STEP_LIMIT_CODES
+from ..io.well_series import STEP_TIME, empty_rows
 from .schedule import pvi
 from .state import initial_state
 from .wells import external_terms, phase_rates, well_rates
@@ -83,6 +84,64 @@ def record(setup, state, interval):
         "limiting_effect": STEP_LIMIT_CODES.get(interval.limiting_effect, 0),
         **interval_record(getattr(interval, "start_state", None) or state, setup),
     }
+
+
+class WellSteps:
+    """The per-step well series of a run kept until the next report writes it
+    (:mod:`resim.io.well_series`): one row per transport step of the run itself (not the
+    side steps to reports) with the rates the stepper integrated over it, and each well's
+    water cut at the step's end (the fractional flow of its particles then, as the report
+    variable ``well_water_cut``).
+
+    Rows are accepted in increasing time only: after a retry sends the run back
+    (:meth:`discard_after`), the retraced steps up to the rows already taken are not added
+    again.
+    """
+
+    def __init__(self, setup, start_time=0.0):
+        wells = setup.wells
+        self.n_wells, self.total_pore_volume = len(wells), setup.total_pore_volume
+        self.fractional_flow = setup.fractional_flow
+        self.particles = np.concatenate([w.particles for w in wells] or [np.zeros(0, int)])
+        self.weights = np.concatenate([w.weights for w in wells] or [np.zeros(0)])
+        self.offsets = np.cumsum([0] + [w.particles.size for w in wells])[:-1]
+        self.rows = []
+        self.taken = start_time     # [s] end of the last row taken (written)
+
+    def add(self, time, water, oil, bhp, controls, water_injected, saturation):
+        """One step ending at ``time`` [s]: water and oil rates (W,) [m^3/s, + produced],
+        BHP (W,) [Pa], controls (W,), water injected by its end [m^3], the saturation (N,)
+        at its end."""
+        if time <= (self.rows[-1][0] if self.rows else self.taken):
+            return
+        share = np.zeros(self.n_wells)
+        if self.n_wells:
+            share = np.add.reduceat(self.weights * self.fractional_flow(
+                saturation[self.particles]), self.offsets)
+        cut = np.where((water + oil > 0) & (water >= 0), share, 0.0)
+        self.rows.append((time, water, oil, bhp, np.array(controls, dtype=np.int32), cut,
+                          water_injected))
+
+    def discard_after(self, time):
+        """Forget the rows of steps ending after ``time`` [s] (a retried interval)."""
+        while self.rows and self.rows[-1][0] > time:
+            self.rows.pop()
+
+    def take(self):
+        """The rows kept so far as arrays of :data:`resim.io.well_series.STEP_VARIABLES`
+        (removed from here)."""
+        rows, self.rows = self.rows, []
+        if not rows:
+            return empty_rows(self.n_wells)
+        self.taken = rows[-1][0]
+        time, water, oil, bhp, controls, cut, injected = (np.array(column)
+                                                          for column in zip(*rows))
+        shape = (len(rows), self.n_wells)
+        return {STEP_TIME: time, "step_pvi": injected / self.total_pore_volume,
+                "well_step_water_rate": water.reshape(shape),
+                "well_step_oil_rate": oil.reshape(shape), "well_step_bhp": bhp.reshape(shape),
+                "well_step_control": controls.reshape(shape),
+                "well_step_water_cut": cut.reshape(shape)}
 
 
 def interval_record(start, setup):

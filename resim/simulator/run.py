@@ -1,10 +1,14 @@
 """``resim.run``: a two-phase IMPES run (or a pressure-only one) from a case, written as a
 NetCDF time series.
 
-Output (see :mod:`resim.io.netcdf` for units and names) is appended at every report time;
-a run that fails keeps what it wrote. ``restart=True`` continues from the last record of an
-existing output file and reproduces the continuous run (the pressure is always updated
-at report times). The BLAS thread limit of :mod:`resim.pressure.threads` holds for the
+Output (see :mod:`resim.io.netcdf` for units and names) is a record at every report time and
+a row of the per-step well series at every transport step, written together every
+:data:`~resim.io.netcdf.WRITE_EVERY` s of wall time and at the end; a run that fails keeps
+what it wrote. ``restart=True`` continues from the last record of an existing output file
+and reproduces the continuous run, well series included (to the pressure solve's
+tolerance). The summary names the wells that hit a limit or were shut, for how long and what
+they injected or produced instead (:class:`~resim.simulator.summary.WellLimit`). The BLAS
+thread limit of :mod:`resim.pressure.threads` holds for the
 run and is lifted after it.
 
 What may be written (:mod:`resim.io.guard`): never an input of the run, a directory or a
@@ -28,8 +32,9 @@ import numpy as np
 
 from ..constants import SECONDS_PER_DAY
 from ..io.guard import OutputError, OutputLock, check_output_path
-from ..io.netcdf import (FORMAT_VERSION, STATUS_COMPLETE, TimeSeriesWriter, describe,
-                         open_results, read_last_state, set_attributes)
+from ..io.netcdf import (FORMAT_VERSION, STATUS_COMPLETE, WRITE_EVERY, TimeSeriesWriter,
+                         describe, open_results, read_last_state, set_attributes)
+from ..io.well_series import read_rows
 from ..pressure.threads import limited_blas
 from ..scene.case import Case
 from ..scene.reader import load_case
@@ -38,13 +43,12 @@ from .fingerprint import differences, encode, run_fingerprint
 from .interrupts import RunInterrupted, stop_requests
 from .pressure_mode import run_pressure_only
 from .pressure_update import check_pressure_datum
-from .records import (global_attributes, interval_state_from_record, record,
-                      state_from_record, static_arrays,
-                      variable_attributes)
+from .records import (WellSteps, global_attributes, interval_state_from_record, record,
+                      state_from_record, static_arrays, variable_attributes)
 from .schedule import pvi
 from .setup import build_setup
 from .state import initial_state
-from .summary import RunSummary
+from .summary import ControlLog, RunSummary
 
 log = logging.getLogger("resim")
 
@@ -95,30 +99,39 @@ def _run_to_file(case, path, restart, overwrite, progress):
     setup = build_setup(case)
     fingerprint = run_fingerprint(case, setup)
     with OutputLock(path, case.name):
-        written = None
+        written, controls = None, ControlLog(setup.wells)
         if restart:
             state, writer, written = _restart(setup, path, fingerprint)
             if writer is None:
                 return _finished_summary(setup, state, started)
+            controls.add(read_rows(path, until=state.time))
+            creating = 0.0
         else:
             check_pressure_datum(setup, initial_state(setup).controls, 0.0)
             _check_replace(path, fingerprint, overwrite)
             state = initial_state(setup)
+            creating = clock.perf_counter()
             attrs = {**global_attributes(case, setup), "run_fingerprint": encode(fingerprint)}
             writer = TimeSeriesWriter(path, setup.cloud.points, [w.name for w in setup.wells],
                                       attrs, static_arrays(setup), overwrite=True,
-                                      variable_attrs=variable_attributes())
-        timers = stepper.Timers()
-        recorder = _Recorder(setup, writer, timers)
+                                      variable_attrs=variable_attributes(),
+                                      write_every=WRITE_EVERY)
+            creating = clock.perf_counter() - creating
+        timers = stepper.Timers(well_steps=WellSteps(setup, start_time=state.time))
+        recorder = _Recorder(setup, writer, timers, controls)
         state = _advance(setup, state, recorder, timers, progress, path, written)
+        closing = clock.perf_counter()
         writer.close()
         set_attributes(path, run_status=STATUS_COMPLETE)
+        # the output's share: every record and row, the file's creation and its last write
+        timers.output += creating + clock.perf_counter() - closing
     summary = RunSummary(state.steps, state.pressure_solves, state.reports, timers.pressure,
                          timers.transport, timers.output, clock.perf_counter() - started,
                          recorder.max_balance, len(timers.failures), state.conservation_error,
                          setup.system.conservative,
                          tuple(setup.effects.names), tuple(setup.effects.terms),
-                         dict(state.limit_counts), state.nonlinear_iterations)
+                         dict(state.limit_counts), state.nonlinear_iterations,
+                         well_limits=controls.limits(state.time))
     if progress:
         print(summary.text())
     return summary
@@ -243,7 +256,8 @@ def _restart(setup, path, fingerprint):
             state, written = interval_state_from_record(setup, values, count), time
             _check_record_state(setup, state, path, count)
     set_attributes(path, run_status="running", run_fingerprint=encode(fingerprint))
-    return state, TimeSeriesWriter.reopen(path), written
+    return state, TimeSeriesWriter.reopen(path, steps_after=state.time,
+                                          write_every=WRITE_EVERY), written
 
 
 def _at_end(setup, state):
@@ -308,17 +322,21 @@ def _collect_paths(value, found, seen):
 
 
 class _Recorder:
-    """Writes one record per report time (the ``on_report`` callback of the stepper)."""
+    """Writes one record per report time with the well series rows of the steps before it
+    (the ``on_report`` callback of the stepper); the rows go to the :class:`ControlLog`
+    ``controls`` too."""
 
-    def __init__(self, setup, writer, timers):
-        self.setup, self.writer, self.timers = setup, writer, timers
+    def __init__(self, setup, writer, timers, controls):
+        self.setup, self.writer, self.timers, self.controls = setup, writer, timers, controls
         self.max_balance = 0.0
 
     def __call__(self, state, interval):
         start = clock.perf_counter()
         values = record(self.setup, state, interval)
         self.max_balance = max(self.max_balance, abs(values["water_volume_balance_relative"]))
-        self.writer.append(state.time, values)
+        steps = self.timers.well_steps.take()
+        self.controls.add(steps)
+        self.writer.append(state.time, values, steps)
         self.timers.output += clock.perf_counter() - start
 
 

@@ -48,12 +48,15 @@ log = logging.getLogger("resim")
 
 @dataclass
 class Timers:
-    """Wall time [s] of the run's parts, and the retried steps (time, step, particle)."""
+    """Wall time [s] of the run's parts, the retried steps (time, step, particle) and the
+    per-step well series of the run's own steps
+    (:class:`~resim.simulator.records.WellSteps`, or None: not kept)."""
 
     pressure: float = 0.0
     transport: float = 0.0
     output: float = 0.0
     failures: list = field(default_factory=list)
+    well_steps: object = None
 
 
 def pressure_interval(setup, state, consistent=False):
@@ -117,7 +120,7 @@ def _run_intervals(setup, state, on_report, timers, progress, stops):
             if updated is not None:
                 interval = updated
                 break
-            state = state.retried_from(saved)
+            state = _retried(state, saved, timers)
         if progress is not None:
             progress(state, interval)
         if reached:
@@ -148,10 +151,17 @@ def _run_free(setup, state, on_report, timers, progress, stops, written):
             if updated is not None:
                 interval = updated
                 break
-            state = state.retried_from(saved)
+            state = _retried(state, saved, timers)
         if progress is not None:
             progress(state, interval)
         _check_stop(stops, state, interval)
+
+
+def _retried(state, saved, timers):
+    """The saved state to retry an interval from; its steps leave the well series."""
+    if timers.well_steps is not None:
+        timers.well_steps.discard_after(saved.time)
+    return state.retried_from(saved)
 
 
 def _timed_interval(setup, state, timers, consistent=False):
@@ -198,7 +208,7 @@ def _advance_free(setup, state, interval, until, timers, stops, on_report, writt
         dt = min(stable, max_step, until - state.time,
                  max(end_time(setup, state, interval.injection_rate) - state.time, 0.0))
         if state.time + dt >= target:
-            side = _landed(setup, state, interval, target, stable, mobilities, timers)
+            side = _landed(setup, state, interval, target, stable, mobilities, timers, is_end)
             _report(side, interval, on_report)
             state.reports, written = side.reports, target
             if is_end:
@@ -208,14 +218,13 @@ def _advance_free(setup, state, interval, until, timers, stops, on_report, writt
             return None, written
 
 
-def _landed(setup, state, interval, target, stable, mobilities, timers):
+def _landed(setup, state, interval, target, stable, mobilities, timers, final=False):
     """A copy of ``state`` advanced to the report time ``target`` [s] (the run's own state
-    is not moved)."""
+    is not moved); ``final``: the end of the run, whose steps to it are the run's last."""
     side = state.copy()
     while side.time < target:
-        if take_step(setup, side, interval, target - side.time, stable, mobilities, timers,
-                     landing=True):
-            side.time = target
+        take_step(setup, side, interval, target - side.time, stable, mobilities, timers,
+                  landing=True, side=not final, snap=target)
         mobilities = setup.mobility.phases(side.saturation)
         stable = _stable_step(setup, interval, side)
     return side
@@ -257,10 +266,13 @@ def mobility_change(setup, start_mobility, saturation):
 
 
 def take_step(setup, state, interval, dt, stable, mobilities, timers, stops=NEVER,
-              landing=False):
+              landing=False, side=False, snap=None):
     """One transport sub-step of at most dt [s] (``stable``: the step limit there [s]) from
     ``state`` (halved until the saturation stays finite and in bounds), written into
-    ``state``; ``landing``: a step to a report. Returns True if the whole dt was taken."""
+    ``state``; ``landing``: a step to a report; ``side``: a step of a copy to a report,
+    not one of the run's (kept out of the well series); ``snap``: the time [s] the state is
+    set to when the whole dt was taken (a step landing on it). Returns True if the whole dt
+    was taken."""
     numerics = setup.case.numerics
     requested = dt
     low, high = setup.saturation_bounds()
@@ -276,10 +288,13 @@ def take_step(setup, state, interval, dt, stable, mobilities, timers, stops=NEVE
         (StepLimit.MAX_STEP if dt >= (numerics.max_step or np.inf) * (1 - 1e-12) else
          StepLimit.REPORT if landing else StepLimit.PRESSURE_STEP)
     state.limit_counts[limited] = state.limit_counts.get(limited, 0) + 1
-    _accumulate(setup, state, interval, step, dt)
+    water, oil = _accumulate(setup, state, interval, step, dt)
     state.saturation = step.saturation
-    state.time += dt
+    state.time = snap if snap is not None and dt == requested else state.time + dt
     state.steps += 1
+    if timers.well_steps is not None and not side:
+        timers.well_steps.add(state.time, water, oil, interval.well_bhp, state.controls,
+                              state.water_injected, state.saturation)
     _check_stop(stops, state, interval)
     return dt == requested
 
@@ -326,9 +341,8 @@ def advance_to(setup, state, interval, target_time, timers, stops=NEVER):
         stable = _stable_step(setup, interval, state)
         dt = min(stable, max_step, target_time - state.time)
         to_target = dt == target_time - state.time
-        if take_step(setup, state, interval, dt, stable, setup.mobility.phases(state.saturation),
-                     timers, stops, landing) and to_target:
-            state.time = target_time
+        take_step(setup, state, interval, dt, stable, setup.mobility.phases(state.saturation),
+                  timers, stops, landing, snap=target_time if to_target else None)
         change = np.abs(state.saturation - interval.start_saturation).max()
         if change > numerics.saturation_change and state.time < target_time:
             return False
@@ -355,3 +369,4 @@ def _accumulate(setup, state, interval, step, dt):
     water, oil = phase_rates(setup.wells, interval.well_rates, fraction)
     state.well_cumulative_water += water * dt
     state.well_cumulative_oil += oil * dt
+    return water, oil

@@ -1,6 +1,15 @@
-"""What a run did: :class:`RunSummary`, returned by ``resim.run(..., return_summary=True)``."""
+"""What a run did: :class:`RunSummary`, returned by ``resim.run(..., return_summary=True)``,
+and the wells it could not hold at their targets (:class:`WellLimit`, from the per-step
+controls of :class:`ControlLog`)."""
 
 from dataclasses import dataclass
+
+import numpy as np
+
+from ..constants import PASCAL_PER_BAR, SECONDS_PER_DAY
+from .wells import WellControl
+
+M3_PER_DAY = 1.0 / SECONDS_PER_DAY
 
 
 @dataclass
@@ -23,6 +32,7 @@ class RunSummary:
     limit_counts: dict = None
     nonlinear_iterations: int = 0
     finished_already: bool = False   # a restart found the run finished and changed nothing
+    well_limits: tuple = ()          # WellLimit s: wells held by a limit or shut
 
     def text(self):
         """The summary as the few lines ``resim run`` prints."""
@@ -40,7 +50,8 @@ class RunSummary:
                 f"{self.pressure_seconds:.2f} + transport {self.transport_seconds:.2f} + output "
                 f"{self.output_seconds:.2f} s; max |water balance| = "
                 f"{self.max_balance_relative:.2e} of the pore volume; {self.failures} retried steps; "
-                f"{self._conservation()}")
+                f"{self._conservation()}" +
+                "".join(f"\n{limit.text()}" for limit in self.well_limits))
 
     def _conservation(self):
         if self.conservative:
@@ -49,3 +60,95 @@ class RunSummary:
         return (f"largest volume correction {self.conservation_error:.2e} (not a flux form: the "
                 "operator's rate imbalance absorbed by the BHP wells, or the pressure-level "
                 "shift of a closed compressible reservoir)")
+
+
+@dataclass(frozen=True)
+class WellLimit:
+    """A well held by something other than its own target for part of a run: ``control``
+    (a :class:`WellControl`: BHP, a rate well at its BHP limit, or SHUT) instead of its own;
+    times [s]; under a BHP limit ``limit`` [Pa] is the BHP held, ``target`` [m^3/s] the rate
+    asked for and ``average`` the mean liquid rate magnitude [m^3/s] over the
+    ``duration``."""
+
+    well: str
+    injector: bool
+    control: int
+    limit: float | None
+    target: float | None
+    start: float
+    end: float
+    duration: float
+    episodes: int
+    run_time: float
+    average: float
+
+    @property
+    def to_end(self):
+        return self.end >= self.run_time * (1 - 1e-9)
+
+    def text(self):
+        """One line, e.g. "I1 hit its BHP limit 350 bar from day 12.3 to the end (88 % of
+        the run); injected 146 m3/day on average instead of 400"."""
+        end = "the end" if self.to_end else f"day {self.end / SECONDS_PER_DAY:.1f}"
+        times = "" if self.episodes == 1 else \
+            f"{self.episodes} times, {self.duration / SECONDS_PER_DAY:.1f} days in all, "
+        when = (f"from day {self.start / SECONDS_PER_DAY:.1f} to {end} ({times}"
+                f"{100 * self.duration / self.run_time:.0f} % of the run)")
+        if self.control == WellControl.BHP:
+            verb = "injected" if self.injector else "produced"
+            return (f"{self.well} hit its BHP limit {self.limit / PASCAL_PER_BAR:.4g} bar {when}; "
+                    f"{verb} {self.average / M3_PER_DAY:.4g} m3/day on average instead of "
+                    f"{self.target / M3_PER_DAY:.4g}")
+        return f"{self.well} was shut (it would have flowed the wrong way) {when}"
+
+
+class ControlLog:
+    """Per well, the time it spent under each control other than its own (rate for a well
+    with a target rate, else BHP; a well leaves it for BHP at its limit, or is shut), read
+    from the per-step well series rows (:mod:`resim.io.well_series`) in order;
+    :meth:`limits` sums them up."""
+
+    def __init__(self, wells):
+        self.wells = wells
+        self.own = np.array([WellControl.RATE if w.rate is not None else WellControl.BHP
+                             for w in wells])
+        self.last_time = 0.0
+        self.previous = self.own.copy()      # the control of the last step seen
+        self.periods = {}                    # (well, control) -> [start, end, duration,
+                                             #                     episodes, integral]
+
+    def add(self, rows):
+        """Take the rows of the next steps (name -> arrays of the series)."""
+        times = np.asarray(rows["step_time"], dtype=float)
+        if times.size == 0:
+            return
+        starts = np.concatenate(([self.last_time], times[:-1]))
+        dt = times - starts
+        controls = np.asarray(rows["well_step_control"])
+        liquid = np.abs(rows["well_step_water_rate"] + rows["well_step_oil_rate"])
+        for k in range(len(self.wells)):
+            for control in np.unique(controls[:, k]):
+                if control == self.own[k]:
+                    continue
+                under = controls[:, k] == control
+                before = np.concatenate(([self.previous[k]], controls[:-1, k]))
+                period = self.periods.setdefault((k, int(control)),
+                                                 [float(starts[under][0]), 0.0, 0.0, 0, 0.0])
+                period[1] = float(times[under][-1])
+                period[2] += float(dt[under].sum())
+                period[3] += int(np.count_nonzero(under & (before != control)))
+                period[4] += float(liquid[under, k] @ dt[under])
+        self.last_time = float(times[-1])
+        self.previous = controls[-1].copy()
+
+    def limits(self, run_time):
+        """The :class:`WellLimit` s of the run so far (run_time [s]: its length)."""
+        found = []
+        for (k, control), (start, end, duration, episodes, integral) in \
+                sorted(self.periods.items()):
+            well = self.wells[k]
+            average = integral / duration if duration > 0 else np.nan
+            found.append(WellLimit(well.name, well.is_injector, control, well.active_bhp,
+                                   well.rate, start, end, duration, episodes, run_time,
+                                   average))
+        return tuple(found)
