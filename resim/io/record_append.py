@@ -1,5 +1,6 @@
 """A run file on disk: created with h5netcdf (:func:`create_file`), records appended with
-HDF5's own calls (h5py's low-level API).
+HDF5's own calls (h5py's low-level API), and read back whole with h5py
+(:func:`read_dataset`).
 
 The writer (:class:`resim.io.netcdf.TimeSeriesWriter`) opens the file for each write so
 that readers can open it between writes; going through h5netcdf there cost ~35 ms a record
@@ -18,6 +19,11 @@ rows that came with them, :mod:`resim.io.well_series`) as NetCDF-4 needs it:
 
 Open the file with :data:`RAW_CHUNK_CACHE` bytes of chunk cache (none): each write then goes
 to the file in the order above instead of in the cache's order when the file is flushed.
+
+:func:`read_dataset` reads every variable with h5py and decodes it as xarray's h5netcdf
+backend does (the same Dataset): through h5netcdf, the size of an unlimited dimension is
+looked up over every variable attached to it for every variable read, 1.5 s for a 60 x 60
+run with 101 records against 0.06 s here.
 """
 
 from dataclasses import dataclass
@@ -25,6 +31,7 @@ from dataclasses import dataclass
 import h5netcdf
 import h5py
 import numpy as np
+import xarray as xr
 
 from .guard import OutputError
 from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, RATE_SIGN, RECORD_VARIABLES,
@@ -172,3 +179,38 @@ def _create_variable(f, name, spec, dimension, fillvalue=None):
     if "particle" in spec.dimensions and name not in COORDINATE_NAMES:
         variable.attrs["coordinates"] = " ".join(COORDINATE_NAMES[:dimension])
     return variable
+
+
+_NETCDF_INTERNAL = {"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcdf4Dimid",
+                    "_Netcdf4Coordinates", "_NCProperties"}
+"""HDF5 attributes that carry netCDF-4's own bookkeeping, not the variables' attributes."""
+_PHONY_DIMENSION = "This is a netCDF dimension but not a netCDF variable."
+
+
+def read_dataset(f):
+    """The whole run file as an in-memory, CF-decoded ``xarray.Dataset`` from an open h5py
+    file ``f`` (what ``xarray.open_dataset(path, engine="h5netcdf").load()`` gives)."""
+    names = {int(dataset.attrs["_Netcdf4Dimid"]): name for name, dataset in f.items()
+             if isinstance(dataset, h5py.Dataset) and "_Netcdf4Dimid" in dataset.attrs and
+             dataset.attrs.get("CLASS") == b"DIMENSION_SCALE"}
+    variables = {}
+    for name, dataset in f.items():
+        if not isinstance(dataset, h5py.Dataset) or \
+                _text(dataset.attrs.get("NAME", b"")).startswith(_PHONY_DIMENSION):
+            continue
+        dimensions = tuple(names[int(i)] for i in dataset.attrs["_Netcdf4Coordinates"]) \
+            if "_Netcdf4Coordinates" in dataset.attrs else (name,)
+        values = dataset[()]
+        if values.dtype.kind == "O":        # variable-length strings
+            values = np.array([_text(v) for v in values.ravel()], dtype=str).reshape(
+                values.shape)
+        variables[name] = xr.Variable(dimensions, values, _attributes(dataset.attrs))
+    return xr.decode_cf(xr.Dataset(variables, attrs=_attributes(f.attrs)))
+
+
+def _attributes(attrs):
+    return {key: _text(value) for key, value in attrs.items() if key not in _NETCDF_INTERNAL}
+
+
+def _text(value):
+    return value.decode() if isinstance(value, bytes) else value

@@ -308,3 +308,37 @@ def test_buffered_records_wait_for_the_write_interval_and_are_all_written_at_clo
     assert np.allclose(dataset["water_saturation"].values[:, 0], [0.0, 0.1, 0.2, 0.3],
                        rtol=0, atol=1e-15)
     assert read_last_state(path)[2] == 4                    # checksums verified
+
+
+def assert_read_as_xarray_reads(path):
+    ours = open_results(path)
+    with xr.open_dataset(path, engine="h5netcdf") as theirs:
+        theirs.load()
+        xr.testing.assert_identical(ours, theirs)
+        assert list(ours.coords) == list(theirs.coords)
+        for name, variable in theirs.variables.items():
+            assert ours[name].dtype == variable.dtype, name
+
+
+def test_open_results_gives_what_xarray_gives(tmp_path):
+    # read with h5py: through h5netcdf every variable's shape looked the unlimited
+    # dimensions' sizes up over all their variables (1.5 s for a 60 x 60 run, 0.06 s now)
+    path = tmp_path / "run.nc"
+    writer = make_writer(path)
+    writer.append(0.0, record(0), step_rows(0, 4))
+    writer.append(DAY, {"pressure": np.ones(N_PARTICLES), "pvi": 0.0}, step_rows(4, 3))
+    assert_read_as_xarray_reads(path)
+    TimeSeriesWriter(tmp_path / "empty.nc", positions(3), [])
+    assert_read_as_xarray_reads(tmp_path / "empty.nc")
+
+
+def test_open_results_of_a_run_gives_what_xarray_gives(tmp_path):
+    from pathlib import Path
+
+    import resim
+
+    case = resim.load_case(Path(__file__).resolve().parents[2] / "cases" /
+                           "quarter_five_spot.toml")
+    case.particles.spacing, case.schedule.end_pvi = 60.0, 0.1
+    resim.run(case, tmp_path / "run.nc")
+    assert_read_as_xarray_reads(tmp_path / "run.nc")
