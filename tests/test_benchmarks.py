@@ -32,6 +32,7 @@ SMOKE = {
     "memory_peak.py": (["--side", "20"], "| first pressure update |"),
     "study_sweep.py": (["--members", "2", "--spacing", "60", "--workers", "1"],
                        "engine overhead"),
+    "grid_vs_tpfa.py": (["--decks", "models/grids/uniform_box.grdecl"], "| uniform_box |"),
 }
 
 

@@ -19,7 +19,7 @@ makes the particle cloud of a :class:`Particles` recipe and
 """
 
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,9 @@ from ..meshless.generators import (DEFAULT_SMOOTHING_RATIO, inclusion_lattice, l
                                    perturbed_lattice)
 from .memory import (MEMORY_BASE, MEMORY_PER_PARTICLE, MEMORY_SHARE, check_memory,  # noqa: F401
                      machine_memory, particle_count)
+from .grid_deck import check_representable, read_grid_deck
 from .point_cloud import check_own_points, point_cloud
+from .units import unit_factor
 from .property_fields import (PERMEABILITY_TYPES, POROSITY_TYPES, ConstantField, InclusionField,
                               isotropic_tensors, read_field)
 from .toml_values import (check_keys, check_range, read_quantities, read_quantity, read_table,
@@ -136,6 +138,7 @@ class ReservoirModel:
     path: Path | None = None
     text: str = field(default="", repr=False)
     description: str = ""
+    grid: object = None        # GridCells of a corner-point deck: its cells are the particles
 
     @property
     def dimension(self):
@@ -159,6 +162,8 @@ class ReservoirModel:
         lower, upper = self.geometry.lower, self.geometry.upper
         if particles.points is not None:
             return point_cloud(particles, lower, upper)
+        if self.grid is not None:
+            return point_cloud(replace(particles, points=self.grid.points), lower, upper)
         inclusion = self.inclusion
         if inclusion is not None:
             return inclusion_lattice(lower, upper, particles.spacing, inclusion.centre,
@@ -174,7 +179,9 @@ class ReservoirModel:
     def build(self, particles):
         """(cloud, rock) of the model for a :class:`Particles` recipe."""
         cloud = self.build_cloud(particles)
-        return cloud, self.rock(cloud, particles.points)
+        own = particles.points if particles.points is not None or self.grid is None else \
+            self.grid.points
+        return cloud, self.rock(cloud, own)
 
     def rock(self, cloud, points=None):
         """:class:`Rock` of the model at the particles of ``cloud``; the per-point porosity,
@@ -209,6 +216,8 @@ def load_model(path):
 
 def read_model(data, path=None, text=""):
     """The :class:`ReservoirModel` of a parsed model file (dict); ``path`` anchors file paths."""
+    if "grid" in data:
+        return read_grid_model(data, path, text)
     check_keys(data, "", {"geometry", "rock", "description"}, required=("geometry", "rock"))
     geometry = read_geometry(read_table(data, "geometry", ""))
     base_dir = Path(path).parent if path is not None else Path.cwd()
@@ -216,6 +225,22 @@ def read_model(data, path=None, text=""):
     description = read_text(data, "description", "", default="")
     return ReservoirModel(geometry, porosity, permeability, None if path is None else Path(path),
                           text, description)
+
+
+def read_grid_model(data, path=None, text=""):
+    """The :class:`ReservoirModel` of a model file with a ``[grid]`` table: a corner-point
+    deck's active cells (:mod:`resim.scene.grid_deck`) in the box of their corners."""
+    check_keys(data, "", {"grid", "description"}, required=("grid",))
+    table = read_table(data, "grid", "")
+    check_keys(table, "grid", {"file", "permeability_unit"}, required=("file",))
+    unit = read_text(table, "permeability_unit", "grid", default="mD")
+    factor = unit_factor(unit, "permeability", "grid.permeability_unit")
+    base_dir = Path(path).parent if path is not None else Path.cwd()
+    cells = read_grid_deck(base_dir / read_text(table, "file", "grid"), factor, unit)
+    check_representable(cells)
+    geometry = Geometry(cells.lower, cells.upper)
+    return ReservoirModel(geometry, None, None, None if path is None else Path(path), text,
+                          read_text(data, "description", "", default=""), cells)
 
 
 def read_geometry(table, where="geometry"):
@@ -252,6 +277,8 @@ def check_particles(model, particles, where="particles"):
     its cloud would not fit in memory (:func:`check_memory`)."""
     if particles.points is not None:
         return check_own_points(model, particles, where)
+    if model.grid is not None:
+        return check_own_points(model, replace(particles, points=model.grid.points), where)
     if particles.spacing is None:
         raise ValueError(f"{where}.spacing: missing; a generated lattice needs its spacing "
                          f"(or give {where}.file with the particles' positions)")

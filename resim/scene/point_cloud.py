@@ -58,6 +58,9 @@ class PointData:
     volumes: np.ndarray | None = None
     path: Path | None = None
     permeability_unit: str = "mD"
+    axis_scale: np.ndarray | None = None      # (d,) the metric's scale per axis (grids)
+    local_spacing: np.ndarray | None = None   # (N,) each point's spacing in that metric
+    cell_index: np.ndarray | None = None      # (N, 3) a grid cell's (i, j, k), zero-based
 
     @classmethod
     def from_arrays(cls, points, porosity=None, permeability=None, volumes=None):
@@ -277,10 +280,16 @@ def point_cloud(particles, lower, upper):
     (the conservative scheme's cells fill the box); volumes: the points' own, else the
     Shepard estimate of the kernel schemes."""
     points = particles.points
-    spacing = particles.spacing or estimated_spacing(points.points, points.volumes)
     provisional = np.ones(points.n_points) if points.volumes is None else points.volumes
-    cloud = build_cloud(points.points, provisional, spacing, particles.smoothing,
-                        lower=lower, upper=upper)
+    if points.local_spacing is not None:
+        spacing = particles.spacing or float(points.local_spacing.min())
+        cloud = build_cloud(points.points, provisional, spacing, particles.smoothing,
+                            lower=lower, upper=upper, axis_scale=points.axis_scale,
+                            local_spacing=points.local_spacing)
+    else:
+        spacing = particles.spacing or estimated_spacing(points.points, points.volumes)
+        cloud = build_cloud(points.points, provisional, spacing, particles.smoothing,
+                            lower=lower, upper=upper)
     return cloud if points.volumes is not None else cloud.with_volumes(shepard_volumes(cloud))
 
 

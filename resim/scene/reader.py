@@ -210,6 +210,13 @@ def read_particles(table, where="particles", model=None, base_dir=None):
     :mod:`resim.scene.point_cloud`)."""
     if "file" in table:
         return _read_own_particles(table, where, model, base_dir)
+    if model is not None and model.grid is not None:
+        check_keys(table, where, {"spacing", "smoothing", "max_memory"})
+        return Particles(
+            spacing=read_quantity(table, "spacing", "length", where, default=None),
+            smoothing=read_quantity(table, "smoothing", "dimensionless", where,
+                                    default=Particles().smoothing),
+            max_memory=read_quantity(table, "max_memory", "memory", where, default=None))
     check_keys(table, where, LATTICE_KEYS, required=("spacing",))
     defaults = Particles(spacing=1.0)
     return Particles(

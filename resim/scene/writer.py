@@ -57,7 +57,7 @@ def case_to_scene(case):
     schedule = _schedule_table(case.schedule)
     if schedule:
         scene["schedule"] = schedule
-    scene["particles"] = particles_table(case.particles)
+    scene["particles"] = particles_table(case.particles, case.model)
     scene["numerics"] = _numerics_table(case.numerics)
     scene["initial"] = _initial_table(case.initial)
     for name, parameters in case.effects.items():
@@ -82,12 +82,15 @@ def quantities(values, dimension):
     return [quantity(value, dimension) for value in np.asarray(values, dtype=float).ravel()]
 
 
-def particles_table(particles):
-    """The ``[particles]`` table: a lattice recipe, or the file of the user's own points."""
+def particles_table(particles, model=None):
+    """The ``[particles]`` table: a lattice recipe, the file of the user's own points, or
+    the few keys of a grid model's (its cells are the particles)."""
     common = {"spacing": quantity(particles.spacing, "length"),
               "smoothing": float(particles.smoothing),
               "max_memory": quantity(particles.max_memory, "memory")}
     points = particles.points
+    if points is None and model is not None and model.grid is not None:
+        return _without_none(common)
     if points is None:
         return _without_none({**common, "jitter": float(particles.jitter),
                               "layout": particles.layout, "seed": int(particles.seed)})
@@ -100,7 +103,13 @@ def particles_table(particles):
 
 
 def model_table(model):
-    """The inline ``[model]`` table: description, geometry and rock fields."""
+    """The inline ``[model]`` table: description, geometry and rock fields (or the grid)."""
+    if model.grid is not None:
+        table = {"grid": {"file": str(Path(model.grid.path).resolve()),
+                          "permeability_unit": model.grid.permeability_unit}}
+        if model.description:
+            table["description"] = model.description
+        return table
     geometry = {"lower": quantities(model.geometry.lower, "length"),
                 "upper": quantities(model.geometry.upper, "length")}
     if model.dimension == 2:
@@ -238,7 +247,8 @@ def _header(case):
         lines.append(f"# From the scene {Path(case.path).resolve()}")
     files = [("rock.porosity", getattr(case.model.porosity, "path", None)),
              ("rock.permeability", getattr(case.model.permeability, "path", None)),
-             ("particles.file", getattr(case.particles.points, "path", None))]
+             ("particles.file", getattr(case.particles.points, "path", None)),
+             ("grid.file", getattr(case.model.grid, "path", None))]
     for where, path in files:
         if path is not None and Path(path).is_file():
             digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()

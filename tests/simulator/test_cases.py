@@ -34,7 +34,8 @@ def coarsest_spacing(case):
 
 def shrunk(path):
     case = load_case(path)
-    case.particles.spacing = coarsest_spacing(case)
+    if case.model.grid is None:            # a grid's cells are its particles, as they are
+        case.particles.spacing = coarsest_spacing(case)
     schedule = case.schedule
     if schedule.end_pvi is not None:
         schedule.end_pvi = 0.02
