@@ -280,8 +280,9 @@ def check_particles(model, particles, where="particles"):
     if model.grid is not None:
         return check_own_points(model, replace(particles, points=model.grid.points), where)
     if particles.spacing is None:
-        raise ValueError(f"{where}.spacing: missing; a generated lattice needs its spacing "
-                         f"(or give {where}.file with the particles' positions)")
+        raise TypeError(f"{where}.spacing: expected a length [m], got None; a generated "
+                        f"lattice needs its spacing (or give {where}.file with the "
+                        "particles' positions)")
     check_range(particles.spacing, f"{where}.spacing", 0.0, lower_open=True)
     ratio = model.geometry.lengths / particles.spacing
     if np.any(np.abs(ratio - np.rint(ratio)) > 1e-6 * ratio) or np.any(np.rint(ratio) < 2):

@@ -8,6 +8,7 @@ from. Rates in records are positive for production.
 import numpy as np
 
 from .. import __version__
+from ..scene.writer import case_to_toml
 from ..effects import STEP_LIMIT_CODES
 from ..io.well_series import STEP_TIME, empty_rows
 from .schedule import pvi
@@ -255,11 +256,21 @@ def variable_attributes():
                                 "flag_meanings": " ".join("_or_".join(meanings[c]) for c in codes)}}
 
 
+def resolved_scene(case):
+    """The ``scene`` attribute: the resolved case (:func:`resim.scene.writer.case_to_toml`:
+    what ran, SI with units named, even when the case was changed in Python); a case that
+    has no scene form (particles given as arrays) gets its original text after a note."""
+    try:
+        return case_to_toml(case)
+    except TypeError as error:
+        return f"# not the resolved case: {error}\n# the scene file as read:\n{case.text}"
+
+
 def global_attributes(case, setup):
     """The run's global NetCDF attributes: the scene, the version, what was built."""
     return {
         "title": str(getattr(case, "title", "") or ""),
-        "scene": case.text,
+        "scene": resolved_scene(case),
         "scene_path": str(case.path),
         "resim_version": __version__,
         "scheme": setup.system.scheme.name,

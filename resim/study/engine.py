@@ -170,7 +170,7 @@ class _client:
         if self.scheduler is not None:
             try:
                 self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT)
-            except (OSError, TimeoutError) as error:
+            except (OSError, TimeoutError, ValueError) as error:
                 raise ValueError(f"study scheduler {self.scheduler!r}: cannot connect within "
                                  f"{CONNECT_TIMEOUT} ({error}); give the address of a running "
                                  "dask scheduler (e.g. tcp://host:8786) or none for a local "

@@ -9,9 +9,8 @@ reports, particles or steps). The parameters are coordinates on ``member``, in S
 units in the attribute ``units``).
 
 :func:`indicators` is a pandas DataFrame, one row per finished member: the parameters,
-breakthrough (the first time the field water cut reaches ``cut``, interpolated linearly
-between the samples of the finest series the file has: the per-step well series when it
-has one, else the reports), recovery and water cut at the end and at given PVI,
+breakthrough (the first time the producers' water cut exceeds ``cut``, from the per-step
+well series, linear between steps), recovery and water cut at the end and at given PVI,
 cumulative oil and water, and per well the peak BHP (an injector's highest, a producer's
 lowest) and the number of control switches. Units are in the column names (days, bar,
 m³): the table is for reading.
@@ -21,6 +20,8 @@ import numpy as np
 
 from ..constants import SECONDS_PER_DAY
 from ..io.run_reader import read_run
+from ..io.well_series import STEP_TIME
+from ..io.well_series import breakthrough as step_breakthrough
 
 BAR = 1e5
 """[Pa]"""
@@ -116,13 +117,15 @@ def member_indicators(path, case, at_pvi=(), cut=BREAKTHROUGH_CUT):
 
 
 def breakthrough(data, cut=BREAKTHROUGH_CUT):
-    """(PVI, days) when the field water cut first reaches ``cut``: from the per-step well
-    series when the file has them, else from the reports; (NaN, NaN) if it never does."""
-    series = _step_series(data)
-    if series is None:
-        series = (data["time"].values, data["pvi"].values, data["field_water_cut"].values)
-    time, pvi, water_cut = series
-    above = np.flatnonzero(water_cut >= cut)
+    """(PVI, days) when the producers' water cut first exceeds ``cut``: from the per-step
+    well series (:func:`resim.io.well_series.breakthrough`) when the file has them, else
+    linear between the reports; (NaN, NaN) if it never does."""
+    if STEP_TIME in data.variables:
+        found = step_breakthrough(data, cut=cut)
+        return (np.nan, np.nan) if found is None else \
+            (found.pvi, found.time / SECONDS_PER_DAY)
+    time, pvi, water_cut = (data[name].values for name in ("time", "pvi", "field_water_cut"))
+    above = np.flatnonzero(water_cut > cut)
     if above.size == 0:
         return np.nan, np.nan
     k = int(above[0])
@@ -131,19 +134,6 @@ def breakthrough(data, cut=BREAKTHROUGH_CUT):
     weight = (cut - water_cut[k - 1]) / (water_cut[k] - water_cut[k - 1])
     return (float(pvi[k - 1] + weight * (pvi[k] - pvi[k - 1])),
             float((time[k - 1] + weight * (time[k] - time[k - 1])) / SECONDS_PER_DAY))
-
-
-def _step_series(data):
-    """(time [s], PVI, field water cut) of the per-step well series, or None."""
-    needed = ("step_time", "step_pvi", "well_step_water_rate", "well_step_oil_rate")
-    if not all(name in data for name in needed):
-        return None
-    water = data["well_step_water_rate"].values
-    oil = data["well_step_oil_rate"].values
-    water = np.where(water > 0, water, 0.0).sum(axis=-1)
-    liquid = water + np.where(oil > 0, oil, 0.0).sum(axis=-1)
-    cut = np.divide(water, liquid, out=np.zeros_like(liquid), where=liquid > 0)
-    return data["step_time"].values, data["step_pvi"].values, cut
 
 
 def _well_columns(data, case):

@@ -15,6 +15,7 @@ import xarray as xr
 
 import resim
 from resim.io.netcdf import describe
+from resim.io.well_series import breakthrough
 from resim.scene.reader import load_case
 from resim.study import prepare, study
 from resim.study.engine import run_members
@@ -96,8 +97,11 @@ def test_indicators_are_the_files_numbers(swept):
             assert row["cumulative_oil_m3"] == float(own["cumulative_oil"][-1])
             assert row["peak_bhp_bar[I1]"] == float(own["well_bhp"][:, 0].max()) / 1e5
             pvi, cut = own["pvi"].values, own["field_water_cut"].values
-            first = int(np.flatnonzero(cut >= 0.01)[0])
+            first = int(np.flatnonzero(cut > 0.01)[0])
             assert pvi[first - 1] <= row["breakthrough_pvi"] <= pvi[first]
+            found = breakthrough(own, cut=0.01)            # the per-step series' reading
+            assert row["breakthrough_pvi"] == found.pvi
+            assert row["breakthrough_day"] == found.time / DAY
             assert row["recovery_at_0.5_pvi"] == pytest.approx(
                 np.interp(0.5, pvi, own["recovery_factor"].values), rel=1e-14)
     # a more viscous oil breaks through earlier and recovers less at the same rate
@@ -110,7 +114,15 @@ def test_a_member_resolved_case_reproduces_its_run_exactly(swept, tmp_path):
     text = member.scene_path(swept.root).read_text()
     assert 'viscosity = "0.005 Pa*s"' in text and "0.0023148148148148147 m**3/s" in text
     again = resim.run(load_case(member.scene_path(swept.root)), tmp_path / "again.nc")
+
+    def body(scene):
+        return "\n".join(line for line in scene.splitlines() if not line.startswith("#"))
+
     with xr.open_dataset(member.output_path(swept.root), engine="h5netcdf") as own:
+        # the run file's scene is the resolved case the member ran, not the base file's text
+        assert body(own.attrs["scene"]) == body(text) == member.text.rstrip("\n").strip() \
+            or body(own.attrs["scene"]).strip() == body(text).strip()
+        assert 'viscosity = "0.005 Pa*s"' in own.attrs["scene"]
         for name in ("pressure", "water_saturation", "well_water_rate", "well_bhp",
                      "recovery_factor"):
             assert np.array_equal(again[name].values, own[name].values), name
@@ -218,7 +230,8 @@ def test_bad_studies_are_refused_before_any_member_runs(parameters, design, mess
     assert not root.exists()
 
 
-def test_an_unreachable_scheduler_is_a_clear_error(tmp_path):
+def test_an_unreachable_scheduler_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setattr("resim.study.engine.CONNECT_TIMEOUT", "2s")
     built = prepare(coarse_case(), {"fluid.oil.viscosity": ["2 cP"]}, output=tmp_path / "s",
                     name="s")
     with pytest.raises(ValueError, match="scheduler 'tcp://127.0.0.1:9': cannot connect"):
