@@ -63,7 +63,8 @@ DEFAULT_OUTPUT_DIR = "outputs"
 
 
 def add_run(subparsers):
-    """Declare ``resim run CASE.toml [-o out.nc] [--restart] [--overwrite] [--quiet]``."""
+    """Declare ``resim run CASE.toml [-o out.nc] [--restart] [--overwrite] [--quiet]
+    [--units si|field]``."""
     parser = subparsers.add_parser(
         "run", help="run a two-phase scene and write its NetCDF time series",
         description="Run a scene (cases/*.toml) with the IMPES stepper; append every report "
@@ -81,6 +82,9 @@ def add_run(subparsers):
                         help="replace an existing output file that is not a finished run of "
                              "this case (never an input file)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--units", choices=("si", "field"), default="si",
+                        help="field: also write <output>_field.nc in oilfield units (bbl/day, "
+                             "bbl, psia, ft, mD, day); the run file itself stays SI")
     return parser
 
 
@@ -133,6 +137,14 @@ def run(args):
             sys.stderr.flush()
             os._exit(code)   # HDF5 would crash flushing the half-written file at exit
         return code
+    if args.units == "field":
+        from .io.field_units import write_field_units
+
+        try:
+            print(f"resim run: {case.name}: field units in "
+                  f"{write_field_units(output, overwrite=args.overwrite)}")
+        except (OutputError, OSError) as error:
+            return _fail(error, args.case)
     if args.quiet or summary.finished_already:
         print(summary.text())
     if summary.finished_already:

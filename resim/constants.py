@@ -18,3 +18,15 @@ STANDARD_GRAVITY = 9.80665
 SATURATION_TABLE_POINTS = 4097
 """Points of the uniform saturation tables on [S_wc, 1 - S_or] (fractional flow of the
 implicit transport, capillary diffusion, the largest mobility slope)."""
+
+BARREL = 42 * 3.785411784e-3
+"""[m^3] the oilfield barrel (bbl = STB), 42 US gallons of 231 in^3."""
+
+FOOT = 0.3048
+"""[m]"""
+
+PSI = 0.45359237 * STANDARD_GRAVITY / 0.0254 ** 2
+"""[Pa] pound-force per square inch."""
+
+MILLIDARCY = 9.869232667160128e-16
+"""[m^2] (1 D = 1 cP cm^2 / (s atm), pint's value)."""
