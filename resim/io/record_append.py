@@ -55,12 +55,21 @@ class SeriesLayout:
 
     @classmethod
     def of(cls, f):
-        """The layout of an open h5py file."""
-        extended = {name: dataset.shape[1:] for name, dataset in f.items()
-                    if isinstance(dataset, h5py.Dataset) and dataset.maxshape[:1] == (None,)}
-        steps = {name: extended.pop(name) for name in (*STEP_VARIABLES, STEP_DIMENSION)
-                 if name in extended}      # the dimension's own scale is extended with them
-        return cls(extended, steps)
+        """The layout of an open h5py file: the datasets whose first netCDF dimension is
+        ``time`` or ``well_step`` (a dataset of a dimension of size 0, such as ``well`` in
+        a run without wells, is resizable too but is not extended: it was, giving phantom
+        wells as long as the time series)."""
+        dimension_ids = {int(f[name].attrs["_Netcdf4Dimid"]): name
+                         for name in ("time", STEP_DIMENSION) if name in f}
+        extended = {"time": {}, STEP_DIMENSION: {}}
+        for name, dataset in f.items():
+            if not isinstance(dataset, h5py.Dataset) or dataset.maxshape[:1] != (None,):
+                continue
+            ids = dataset.attrs.get("_Netcdf4Coordinates", [dataset.attrs.get("_Netcdf4Dimid")])
+            first = dimension_ids.get(None if ids[0] is None else int(ids[0]))
+            if first is not None:
+                extended[first][name] = dataset.shape[1:]
+        return cls(extended["time"], extended[STEP_DIMENSION])
 
 
 class RecordFile:

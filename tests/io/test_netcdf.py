@@ -342,3 +342,18 @@ def test_open_results_of_a_run_gives_what_xarray_gives(tmp_path):
     case.particles.spacing, case.schedule.end_pvi = 60.0, 0.1
     resim.run(case, tmp_path / "run.nc")
     assert_read_as_xarray_reads(tmp_path / "run.nc")
+
+
+def test_a_run_without_wells_keeps_no_wells(tmp_path):
+    # the `well` variable of size 0 is resizable too; it was extended with every record,
+    # and readers saw as many (empty) wells as records
+    path = tmp_path / "run.nc"
+    writer = TimeSeriesWriter(path, positions(), [])
+    for k in range(3):
+        writer.append(k * DAY, {"pressure": np.ones(N_PARTICLES), "pvi": 0.01 * k},
+                      {name: np.zeros((2, 0) if "well" in spec.dimensions else (2,))
+                       + (0.1 * (2 * k + np.arange(1, 3)) * DAY if name == "step_time" else 0)
+                       for name, spec in STEP_VARIABLES.items()})
+    assert dict(open_results(path).sizes) == {"time": 3, "particle": N_PARTICLES, "well": 0,
+                                              "well_step": 6}
+    assert_read_as_xarray_reads(path)
