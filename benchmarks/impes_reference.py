@@ -4,7 +4,8 @@
 Scenario: cases/quarter_five_spot.toml (600 m x 600 m x 10 m, 300 mD, porosity 0.2,
 water 1 cP, oil 5 cP, Corey 2/2, swc = sor = 0.1, water injector 200 m3/day at
 (0, 0), producer at 150 bar BHP at (600, 600), to 1.0 PVI), reported every
-0.01 PVI so the breakthrough time is resolved. Every (resolution, transport step,
+0.01 PVI so open-DARTS's breakthrough time is resolved (resim's is read from its per-step
+well series). Every (resolution, transport step,
 transport order) configuration runs in its own subprocess, after a small warm-up run
 (numba compile or cache load, solver imports) that is not counted; so does every
 open-DARTS run (in the interpreter given by --darts-python).
@@ -213,6 +214,7 @@ def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi, well_rad
     import numpy as np
 
     import resim
+    from resim.io.well_series import breakthrough
 
     case = configure(resim.load_case(case_path), spacing, transport, end_pvi, report_every_pvi,
                      order=order)
@@ -241,7 +243,9 @@ def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi, well_rad
         "steps": summary.steps, "pressure_solves": summary.pressure_solves,
         "reports": summary.reports, "retried": summary.failures,
         "end_pvi": float(pvi[-1]),
-        "breakthrough_pvi": breakthrough_pvi(pvi, cut),
+        # from the per-step well series: the producer's cut at every transport step
+        "breakthrough_pvi": getattr(breakthrough(dataset, cut=BREAKTHROUGH_CUT), "pvi", None),
+        "breakthrough_pvi_reports": breakthrough_pvi(pvi, cut),
         "cut_after_breakthrough": cut_after_breakthrough(cut),
         "water_cut": value_at(pvi, cut, END_PVI),
         "recovery": value_at(pvi, recovery, END_PVI),
@@ -969,18 +973,20 @@ def print_reference_sections(args, results, darts_results, reference, missing):
     print(reference_table(results))
     print()
     print(f"BT = breakthrough: the PVI at which the field water cut first exceeds "
-          f"{BREAKTHROUGH_CUT:g}, read from the reports (every {args.report_every_pvi:g} PVI) "
-          "by linear interpolation in PVI between the first report above it and the one "
-          "before; WC@1, RF@1 = field water cut and recovery factor at 1 PVI (the last "
-          "report); max|bal| = worst |water balance| / pore volume over the reports.")
-    jumps = [r["cut_after_breakthrough"] for r in ok_runs(results) + ok_runs(darts_results)
+          f"{BREAKTHROUGH_CUT:g}; resim's from its per-step well series "
+          "(resim.io.well_series.breakthrough: the producer's cut at every transport step, "
+          "linear between steps), open-DARTS's from its reports (every "
+          f"{args.report_every_pvi:g} PVI, linear in PVI between the first report above it "
+          "and the one before); WC@1, RF@1 = field water cut and recovery factor at 1 PVI (the "
+          "last report); max|bal| = worst |water balance| / pore volume over the reports.")
+    jumps = [r["cut_after_breakthrough"] for r in ok_runs(darts_results)
              if r.get("cut_after_breakthrough") is not None]
     if jumps:
-        print(f"At the first report above {BREAKTHROUGH_CUT:g} the water cut is already "
-              f"{min(jumps):.2f}-{max(jumps):.2f} (every run here, both solvers): the front "
-              "arrives within one report interval, so the interpolation puts BT just after "
-              f"the report before it and BT is resolved to about {args.report_every_pvi:g} "
-              "PVI; BT differences of one report interval are the reading, not the solvers.")
+        print(f"At open-DARTS's first report above {BREAKTHROUGH_CUT:g} the water cut is "
+              f"already {min(jumps):.2f}-{max(jumps):.2f}: the front arrives within one report "
+              "interval, so the interpolation puts its BT just after the report before it and "
+              f"resolves it to about {args.report_every_pvi:g} PVI (early); resim's BT read "
+              "from the reports the same way is in the CSV as breakthrough_pvi_reports.")
     print()
     comparison = comparison_table(results)
     if comparison:

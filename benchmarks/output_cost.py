@@ -9,9 +9,10 @@ Usage::
 
 Runs the quarter five-spot (``cases/quarter_five_spot.toml``) at the given particle spacing
 and report cadence ``--repeat`` times back to back in one process and prints, per run, the
-reports, the output seconds (``RunSummary.output_seconds``: building every record and
-appending it to the NetCDF file), the total wall seconds, the output share and the cost of
-one record. The first run of the process also compiles numba kernels (or loads them from the
+reports, the output seconds (``RunSummary.output_seconds``: creating the NetCDF file,
+building every record and the per-step well rows, appending them and writing them, every
+``resim.io.netcdf.WRITE_EVERY`` s and at the end), the total wall seconds, the output share
+and the cost of one record (all of the output over the reports). The first run of the process also compiles numba kernels (or loads them from the
 cache); compare the later ones. Measure on an idle machine (``uptime``): the share is a ratio
 of two times taken in the same run, the seconds are not.
 """
