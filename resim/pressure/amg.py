@@ -34,7 +34,7 @@ class AMGHierarchy:
         import pyamg
 
         matrix = sp.csr_matrix(matrix)
-        self.pattern = (matrix.indptr.copy(), matrix.indices.copy())
+        self.pattern = (_unchangeable(matrix.indptr), _unchangeable(matrix.indices))
         index_type = matrix.indices.dtype          # scipy's: int32 unless it needs more
         rows = np.repeat(np.arange(matrix.shape[0], dtype=index_type), np.diff(matrix.indptr))
         nonzero = np.abs(matrix.data) > ROUND_OFF_ENTRY * np.abs(matrix.diagonal())[rows]
@@ -42,11 +42,13 @@ class AMGHierarchy:
         self._kept = np.flatnonzero(nonzero).astype(index_type)
         counts = np.add.reduceat(nonzero, matrix.indptr[:-1]) if matrix.shape[0] else []
         self._kept_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(index_type)
+        self._shape = matrix.shape
         fine = self.compress(matrix)
         built = pyamg.ruge_stuben_solver(fine, max_coarse=1000, coarse_solver="splu")
         self.transfers = [(level.P.tocsr(), level.R.tocsr()) for level in built.levels[:-1]]
-        self._patterns = []      # (A P, R A P) of every level, structural
         coarse = _ones(fine)
+        del built, fine          # pyamg's coarse operators: the refresh below computes its own
+        self._patterns = []      # (A P, R A P) of every level, structural
         for interpolation, restriction in self.transfers:
             left = _structural_product(coarse, _ones(interpolation))
             product = _structural_product(_ones(restriction), _ones_of(left))
@@ -57,7 +59,7 @@ class AMGHierarchy:
 
     @property
     def shape(self):
-        return self.operators[0].shape
+        return self._shape
 
     def fits(self, matrix):
         """True if ``matrix`` (CSR) has the shape and pattern of the build."""
@@ -76,7 +78,9 @@ class AMGHierarchy:
     def refresh(self, matrix):
         """Galerkin operators R A P of ``matrix`` (:meth:`fits`) on the kept coarse grids,
         values only (a compiled kernel on the patterns found at the build), and the
-        coarsest LU."""
+        coarsest LU. The operators of the last matrix are let go first (a refresh that fails
+        leaves none: the next :meth:`refresh` makes them)."""
+        self.operators = self._coarse = None
         operators = [self.compress(matrix)]
         for (interpolation, restriction), (left, product) in zip(self.transfers,
                                                                  self._patterns):
@@ -103,6 +107,15 @@ class AMGHierarchy:
     def preconditioner(self):
         """The V-cycle as a LinearOperator."""
         return spla.LinearOperator(self.shape, self.cycle)
+
+
+def _unchangeable(array):
+    """``array`` itself when it cannot change (neither it nor the array whose memory it
+    views is writeable: a scheme's pattern, which all its matrices share), else a copy."""
+    owner = array
+    while isinstance(owner.base, np.ndarray):
+        owner = owner.base
+    return array if not (array.flags.writeable or owner.flags.writeable) else array.copy()
 
 
 def _gauss_seidel(matrix, x, rhs):

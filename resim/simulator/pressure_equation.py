@@ -24,8 +24,6 @@ every mobility by ``factor(p)`` (the effects' ``mobility_factor``).
 Sources are per unit bulk volume [1/s], S in [1/(Pa s)].
 """
 
-from dataclasses import dataclass
-
 import numba
 import numpy as np
 
@@ -33,17 +31,61 @@ PAIR_FLOOR = 1e-15
 """Fraction of the mean phase mobility a face keeps when its upwind particle has none."""
 
 
-@dataclass(frozen=True, eq=False)
 class AssembledPressure:
     """S (N, N) without wells and accumulation, its extra source (N,) [1/s], and the pieces
     whose potentials p - shift_a give the fluxes: [(S_a (N, N), shift_a (N,) or None)];
     with a flux form also ``face_pieces`` [(flux data (nnz_F,), face weights (F,) or None,
-    shift_a or None)]: the face outflows sum_a w_a (flux matrix)(p - shift_a)."""
+    shift_a or None)]: the face outflows sum_a w_a (flux matrix)(p - shift_a).
 
-    matrix: object
-    source: np.ndarray
-    pieces: list
-    face_pieces: list | None = None
+    A flux form keeps its face pieces, not its matrices: S and the S_a are their divergences,
+    made when asked for (``scheme`` makes them), except that the S of the assembly is kept
+    for the first :meth:`with_diagonal`, which takes its values instead of copying them. A
+    pressure update then holds the values of one matrix, S with its well terms, not two
+    (four in phase form)."""
+
+    def __init__(self, matrix, source, pieces, face_pieces=None, scheme=None):
+        self.source, self.face_pieces = source, face_pieces
+        self._matrix, self._pieces, self._scheme = matrix, pieces, scheme
+
+    @property
+    def matrix(self):
+        """S (N, N); a flux form's is the caller's own (made anew, or copied)."""
+        if self.face_pieces is None:
+            return self._matrix
+        if self._matrix is not None:
+            return self._scheme.matrix(self._matrix.data.copy())
+        return self._scheme.matrix(face_divergence(self._scheme, self.face_pieces))
+
+    @property
+    def pieces(self):
+        """[(S_a (N, N), shift_a (N,) or None)]; a flux form's made anew."""
+        if self.face_pieces is None:
+            return self._pieces
+        if len(self.face_pieces) == 1:
+            return [(self.matrix, self.face_pieces[0][2])]
+        scheme = self._scheme
+        return [(scheme.matrix(scheme.divergence(data, weights)), shift)
+                for data, weights, shift in self.face_pieces]
+
+    def with_diagonal(self, system, diagonal):
+        """S + diag(diagonal) (N, N) for the :class:`resim.pressure.system.PressureSystem` it
+        was assembled on, values of its own: a flux form's from the S of the assembly the
+        first time (taken), from a new divergence after; any other S's copied."""
+        if self.face_pieces is None:
+            return system.with_diagonal(self._matrix, diagonal)
+        kept, self._matrix = self._matrix, None
+        data = face_divergence(self._scheme, self.face_pieces) if kept is None else kept.data
+        data[system.scheme.diagonal_position] += diagonal
+        return system.scheme.matrix(data)
+
+
+def face_divergence(scheme, face_pieces):
+    """Values (nnz,) of S of a flux form: the sum of the face pieces' divergences."""
+    return _summed([scheme.divergence(data, weights) for data, weights, _ in face_pieces])
+
+
+def _summed(datas):
+    return datas[0] if len(datas) == 1 else sum(datas)
 
 
 class PressureTerms:
@@ -137,16 +179,12 @@ class PressureTerms:
                                     material=self.permeability)
             face_pieces = [(flux, None, None)]
         datas = [scheme.divergence(data, weights) for data, weights, _ in face_pieces]
-        total = datas[0] if len(datas) == 1 else sum(datas)
-        matrix = self.system.matrix_from(total)
+        matrix = self.system.matrix_from(_summed(datas))
         source = self.accumulation_source.copy()
-        pieces = []
         for data, (_, _, shift) in zip(datas, face_pieces):
-            piece = matrix if len(datas) == 1 else scheme.matrix(data)
             if shift is not None:
-                source += piece @ shift
-            pieces.append((piece, shift))
-        return AssembledPressure(matrix, source, pieces, face_pieces)
+                source += scheme.matrix(data) @ shift
+        return AssembledPressure(matrix, source, None, face_pieces, scheme)
 
     @staticmethod
     def _scaled(mobility, factor):

@@ -86,7 +86,7 @@ class WellPressureProblem:
         if self.terms.accumulation is not None:
             diagonal = diagonal + self.terms.accumulation
         return self.system.reduced_from(
-            self.system.with_diagonal(assembled.matrix, diagonal),
+            assembled.with_diagonal(self.system, diagonal),
             self.source + assembled.source + well_source, has_sink=bool(diagonal.any()),
             block=block)
 
@@ -101,7 +101,7 @@ class WellPressureProblem:
         well_source, diagonal, block = well_terms(self.wells, self.controls, mobility,
                                                   self.bulk_volumes)
         plain, plain_rhs = self.system.reduced_from(
-            self.system.with_diagonal(assembled.matrix, diagonal),
+            assembled.with_diagonal(self.system, diagonal),
             self.source + (assembled.source - self.terms.accumulation_source) + well_source,
             has_sink=True, block=block)
         # the operator carries no flux for a constant: apply it to start - level (a pressure
@@ -129,8 +129,7 @@ def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effec
     problem = WellPressureProblem(terms, wells, controls, bulk_volumes, source)
     for _ in range(MAX_CONTROL_ITERATIONS):
         problem.controls = controls
-        reduced, rhs = problem.linear_system(None)
-        unknowns, info, departure = _solve_from(solver, reduced, rhs, terms, problem)
+        unknowns, info, departure = _solve_linearised(solver, terms, problem)
         solves += 1
         iterations += info.iterations
         if method is not None:
@@ -155,6 +154,14 @@ def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effec
                                    nonlinear, factor, change)
     raise RuntimeError(f"well controls did not settle in {MAX_CONTROL_ITERATIONS} solves: "
                        + ", ".join(f"{w.name}={int(c)}" for w, c in zip(wells, controls)))
+
+
+def _solve_linearised(solver, terms, problem):
+    """(unknowns, info, departure) of the problem's linear system at the reference mobility
+    and its controls; the system is let go on return (the next control iteration builds its
+    own: two would be alive at once)."""
+    matrix, rhs = problem.linear_system(None)
+    return _solve_from(solver, matrix, rhs, terms, problem)
 
 
 def _solve_from(solver, matrix, rhs, terms, problem):

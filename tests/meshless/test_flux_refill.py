@@ -59,7 +59,7 @@ def test_refill_is_bit_identical_to_a_full_fill(label):
     refilling, fresh = ConservativeScheme(cloud), ConservativeScheme(cloud)
     positions = list(np.linspace(-0.1, 1.2, 10)) + [1.2]     # the last one unchanged
     refilled = []
-    previous = None
+    previous = held = None
     for position in positions:
         tensor = permeability * total_mobility(front(cloud.points, position))[:, None, None]
         if previous is not None:
@@ -71,9 +71,32 @@ def test_refill_is_bit_identical_to_a_full_fill(label):
         # a new material array each time: the fresh scheme fills every face
         full_data, full_tau = fresh.flux_parts(tensor, material=permeability.copy())
         assert np.array_equal(data, full_data) and np.array_equal(tau, full_tau)
-        data[:] = np.nan                      # the caller's arrays: the next refill is unaffected
+        if held is not None:                  # values returned before and still held: unchanged
+            assert np.array_equal(held[0], held[1])
+        assert not data.flags.writeable and not tau.flags.writeable
+        held = (data, data.copy())
         previous = tensor
     assert refilled[0] < 0.5 and refilled[-1] == 0.0
+
+
+def test_a_refill_writes_in_place_only_when_no_returned_view_is_alive():
+    cloud = perturbed_lattice([0, 0], [1, 1], 1 / 12, 0.3, seed=25)
+    scheme = ConservativeScheme(cloud)
+    permeability = layered(cloud)
+    fields = [permeability * total_mobility(front(cloud.points, position))[:, None, None]
+              for position in (0.2, 0.5, 0.8)]
+    data, tau = scheme.flux_parts(fields[0], material=permeability)
+    first, values = data, data.copy()
+    data, tau = scheme.flux_parts(fields[1], material=permeability)      # ``first`` is held
+    assert np.array_equal(first, values) and not np.shares_memory(first, data)
+    address = data.__array_interface__["data"][0]
+    del first, data, tau
+    data, tau = scheme.flux_parts(fields[2], material=permeability)      # nothing is held
+    assert data.__array_interface__["data"][0] == address
+    assert np.array_equal(data, ConservativeScheme(cloud).flux_data(fields[2],
+                                                                     material=permeability))
+    with pytest.raises(ValueError):
+        data[0] = 1.0
 
 
 def test_a_new_material_or_tensor_shape_fills_everything():

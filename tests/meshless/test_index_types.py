@@ -22,8 +22,8 @@ CLOUDS = {
     "3D jittered": lambda: perturbed_lattice([0] * 3, [1] * 3, 1 / 6, 0.25, seed=6),
 }
 
-SCHEME_ARRAYS = ("flux_indptr", "flux_indices", "indptr", "indices", "left_position",
-                 "right_position", "diagonal_position")
+SCHEME_ARRAYS = ("flux_indptr", "flux_indices", "indptr", "indices", "diagonal_position")
+OFFSET_ARRAYS = ("left_offset", "right_offset")     # within a row: the smallest unsigned type
 
 
 def test_index_dtype_is_int32_up_to_its_limit():
@@ -59,6 +59,9 @@ def test_int32_patterns_give_the_int64_scheme_bit_for_bit(label, monkeypatch):
     for name in SCHEME_ARRAYS:
         assert getattr(narrow, name).dtype == np.int32, name
         assert getattr(wide, name).dtype == np.int64, name
+        assert np.array_equal(getattr(narrow, name), getattr(wide, name)), name
+    for name in OFFSET_ARRAYS:
+        assert getattr(narrow, name).dtype == np.uint8, name
         assert np.array_equal(getattr(narrow, name), getattr(wide, name)), name
     assert narrow.stencil[1].dtype == np.int32 and wide.stencil[1].dtype == np.int64
     for k in range(3):

@@ -120,3 +120,21 @@ def test_right_gmres_stops_at_the_true_residual():
         assert np.allclose(x, np.linalg.solve(matrix.toarray(), rhs), rtol=0, atol=1e-11)
     _, iterations = right_gmres(matrix, rhs, lambda v: v / 4, None, 1e-12, 3, 50)
     assert iterations == 3
+
+
+def test_a_pattern_that_cannot_change_is_kept_by_reference_any_other_copied(flood):
+    matrix, _ = flood[0]
+    indptr, indices = matrix.indptr.copy(), matrix.indices.copy()
+    writeable = sp.csr_matrix((matrix.data, indices, indptr), shape=matrix.shape)
+    copied = AMGHierarchy(writeable)
+    assert not np.shares_memory(copied.pattern[1], indices)
+    indices[[0, 1]] = indices[[1, 0]]            # the caller changes its pattern afterwards
+    assert not copied.fits(writeable) and copied.fits(matrix)
+    frozen_indptr, frozen_indices = matrix.indptr.copy(), matrix.indices.copy()
+    frozen_indptr.flags.writeable = frozen_indices.flags.writeable = False
+    frozen = sp.csr_matrix((matrix.data, frozen_indices, frozen_indptr), shape=matrix.shape)
+    kept = AMGHierarchy(frozen)
+    assert np.shares_memory(kept.pattern[1], frozen_indices)
+    assert kept.fits(matrix) and kept.fits(frozen)
+    for ours, theirs in zip(kept.operators, copied.operators):
+        assert np.array_equal(ours.data, theirs.data)

@@ -24,6 +24,7 @@ volumes, which tile the box); the matrix has the rows of the face neighbours of 
 neighbours (13 non-zeros per row on a 2D lattice, about 20 on jittered clouds).
 """
 
+import sys
 from dataclasses import dataclass
 
 import numba
@@ -94,11 +95,13 @@ class ConservativeScheme(Scheme):
                              f"{cloud.dimension} directions")
         self.flux_indptr, self.flux_indices = flux_pattern(
             self.faces.left, self.faces.right, offsets, neighbours)
-        self.indptr, self.indices, self.left_position, self.right_position = system_pattern(
+        self.indptr, self.indices, self.left_offset, self.right_offset = system_pattern(
             n, self.faces.left, self.faces.right, self.flux_indptr, self.flux_indices)
         self.diagonal_position = diagonal_positions(self.indptr, self.indices)
         self._flux_positions = flux_positions(self.faces.left, self.faces.right, offsets,
                                               neighbours, self.flux_indptr, self.flux_indices)
+        for pattern in (self.flux_indptr, self.flux_indices, self.indptr, self.indices):
+            pattern.flags.writeable = False     # shared by every matrix built on them
         self.fallback = np.zeros(n, bool)
         self._jump_cache = None
         self._last_fill = None
@@ -137,7 +140,10 @@ class ConservativeScheme(Scheme):
         The values of the last call are kept: a call with the same material (the same array,
         so the same jumps) refills only the faces whose tensor values changed
         (:mod:`resim.meshless.schemes.face_fill`), with the same result, bit for bit, as a
-        full fill. The arrays returned are the caller's."""
+        full fill. The arrays returned are read-only views of the kept values, which the
+        scheme never writes again: a refill writes into them in place only when no view of
+        them is alive any more, and into a copy otherwise (one array of nnz_F values, not
+        two, while a pressure update holds its flux data)."""
         tensor = np.ascontiguousarray(tensor, dtype=float)
         jumps = self._jumps(tensor if material is None else material)
         offsets, neighbours, _ = self.stencil
@@ -152,6 +158,8 @@ class ConservativeScheme(Scheme):
         else:
             refill, needed = changed_faces(last.tensor, tensor, offsets, neighbours, faces.left,
                                            faces.right)
+            if refill.size:
+                last.data, last.tau = _unshared(last.data), _unshared(last.tau)
         try:
             scales, inverses, gradient = particle_terms(tensor, needed, offsets, neighbours,
                                                         self._coefficients)
@@ -164,7 +172,7 @@ class ConservativeScheme(Scheme):
         except BaseException:
             self._last_fill = None            # half refilled: the next call fills everything
             raise
-        return last.data.copy(), last.tau.copy()
+        return _read_only(last.data), _read_only(last.tau)
 
     def _jumps(self, material):
         """:class:`_Jumps` of a material field (N, d, d), kept for the last array seen."""
@@ -198,7 +206,7 @@ class ConservativeScheme(Scheme):
             np.ascontiguousarray(face_weights, dtype=float)
         data = np.zeros(self.indices.size)
         _divergence(self.flux_indptr, flux_data, weights, self.faces.left, self.faces.right,
-                    self.volumes, self.left_position, self.right_position, data)
+                    self.volumes, self.indptr, self.left_offset, self.right_offset, data)
         return data
 
     def fill(self, tensor, boundary):
@@ -208,17 +216,32 @@ class ConservativeScheme(Scheme):
         return False
 
 
+def _unshared(values):
+    """``values`` when nothing else refers to it (no view of it is alive: every numpy view
+    refers to the array that owns its memory), else a copy to write into."""
+    # references: the caller's attribute, this argument and getrefcount's own
+    return values if sys.getrefcount(values) <= 3 else values.copy()
+
+
+def _read_only(values):
+    view = values.view()
+    view.flags.writeable = False
+    return view
+
+
 @numba.njit(cache=True)
-def _divergence(indptr, values, weights, left, right, volumes, left_position, right_position,
-                data):
+def _divergence(indptr, values, weights, left, right, volumes, system_indptr, left_offset,
+                right_offset, data):
     """Add every face row (times its weight) to its left particle's row over V_left and take
-    it from its right particle's over V_right."""
+    it from its right particle's over V_right (each entry at its offset in that row)."""
     for f in range(left.shape[0]):
         to_left = weights[f] / volumes[left[f]]
         to_right = weights[f] / volumes[right[f]]
+        left_row = system_indptr[left[f]]
+        right_row = system_indptr[right[f]]
         for k in range(indptr[f], indptr[f + 1]):
-            data[left_position[k]] += values[k] * to_left
-            data[right_position[k]] -= values[k] * to_right
+            data[left_row + left_offset[k]] += values[k] * to_left
+            data[right_row + right_offset[k]] -= values[k] * to_right
 
 
 @numba.njit(cache=True)

@@ -15,6 +15,7 @@ full fill's. The position of every entry in its face row is looked up once
 import numba
 import numpy as np
 
+from .face_patterns import smallest_unsigned
 from .pair_means import normalised_inverse, tensor_pair_mean
 
 CENTROID_SHIFT_LIMIT = 0.5
@@ -23,18 +24,26 @@ linear M on a reasonable cloud moves it by a few per cent; a steep front is cut 
 (continuously) so that the face tensor stays positive definite."""
 
 
-@numba.njit(cache=True)
 def flux_positions(left, right, offsets, neighbours, flux_indptr, flux_indices):
     """CSR (indptr (F+1,), positions) of every face's entries of the flux matrix, relative to
     the start of its row: a, b, then a's face neighbours and b's in stencil order. The indptr
-    has the flux pattern's dtype (its last value is the bound that pattern was typed by)."""
+    has the flux pattern's dtype (its last value is the bound that pattern was typed by), the
+    positions the smallest unsigned type that holds the longest row (uint8 on any 2D cloud:
+    a quarter of int32's memory)."""
+    position_type = smallest_unsigned(int(np.diff(flux_indptr).max(initial=0)))
+    return _flux_positions(left, right, offsets, neighbours, flux_indptr, flux_indices,
+                           position_type)
+
+
+@numba.njit(cache=True)
+def _flux_positions(left, right, offsets, neighbours, flux_indptr, flux_indices, position_type):
     n_faces = left.shape[0]
     indptr = np.zeros(n_faces + 1, dtype=flux_indptr.dtype)
     for f in range(n_faces):
         a, b = left[f], right[f]
         indptr[f + 1] = indptr[f] + 2 + (offsets[a + 1] - offsets[a]) + \
             (offsets[b + 1] - offsets[b])
-    positions = np.empty(indptr[-1], dtype=np.int32)
+    positions = np.empty(indptr[-1], dtype=position_type)
     for f in range(n_faces):
         a, b = left[f], right[f]
         row = flux_indices[flux_indptr[f]:flux_indptr[f + 1]]

@@ -71,25 +71,36 @@ def _flux_pattern(left, right, offsets, neighbours, index_type):
 
 def system_pattern(n, left, right, flux_indptr, flux_indices):
     """The system matrix pattern (indptr (N+1,), indices; row I: the columns of every face of
-    I, and I) and the positions in it of every flux-matrix entry for the face's left and
-    right rows (nnz_F,) each."""
+    I, and I) and where every flux-matrix entry goes in it for the face's left and right rows
+    (nnz_F,) each: its offset from the start of that row, of the smallest unsigned type that
+    holds the longest row (uint8 on any 2D cloud)."""
     ends = np.concatenate([left, right])
     order = np.argsort(ends, kind="stable")
     starts = np.searchsorted(ends[order], np.arange(n + 1)).astype(np.int64)
     del ends
     faces_of = (order % max(left.size, 1)).astype(index_dtype(left.size))
     del order
-    largest = n + 2 * flux_indices.size          # a row: its diagonal and its faces' entries
-    return _system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices,
-                           index_dtype(largest))
+    counts = _row_lengths(n, starts, faces_of, flux_indptr, flux_indices)
+    index_type = index_dtype(int(counts.sum()))
+    indptr = np.zeros(n + 1, dtype=index_type)
+    np.cumsum(counts, out=indptr[1:])
+    offset_type = smallest_unsigned(int(counts.max(initial=0)))
+    return (indptr, *_fill_system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices,
+                                          indptr, offset_type))
+
+
+def smallest_unsigned(largest):
+    """The smallest of uint8, uint16, uint32 that holds ``largest``."""
+    return next(kind for kind in (np.uint8, np.uint16, np.uint32)
+                if largest <= np.iinfo(kind).max)
 
 
 @numba.njit(cache=True)
-def _system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices, index_type):
+def _row_lengths(n, starts, faces_of, flux_indptr, flux_indices):
+    """(N,) the length of every system row: I and the columns of I's faces."""
     seen = -np.ones(n, dtype=np.int64)
-    position = np.zeros(n, dtype=np.int64)
-    counts = np.zeros(n + 1, dtype=np.int64)
-    for i in range(n):                          # pass 1: row lengths
+    counts = np.zeros(n, dtype=np.int64)
+    for i in range(n):
         seen[i] = i
         count = 1
         for slot in range(starts[i], starts[i + 1]):
@@ -99,13 +110,20 @@ def _system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices, index_
                 if seen[column] != i:
                     seen[column] = i
                     count += 1
-        counts[i + 1] = count
-    indptr = np.cumsum(counts).astype(index_type)
-    indices = np.empty(indptr[-1], dtype=index_type)
-    left_position = np.empty(flux_indices.shape[0], dtype=index_type)
-    right_position = np.empty(flux_indices.shape[0], dtype=index_type)
-    seen[:] = -1
-    for i in range(n):                          # pass 2: sorted rows, then positions
+        counts[i] = count
+    return counts
+
+
+@numba.njit(cache=True)
+def _fill_system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices, indptr,
+                         offset_type):
+    """(indices, left_offset, right_offset) of :func:`system_pattern` on its indptr."""
+    seen = -np.ones(n, dtype=np.int64)
+    position = np.zeros(n, dtype=np.int64)
+    indices = np.empty(indptr[-1], dtype=indptr.dtype)
+    left_offset = np.empty(flux_indices.shape[0], dtype=offset_type)
+    right_offset = np.empty(flux_indices.shape[0], dtype=offset_type)
+    for i in range(n):                          # sorted rows, then the offsets in them
         m = indptr[i]
         seen[i] = i
         indices[m] = i
@@ -121,13 +139,13 @@ def _system_pattern(n, left, starts, faces_of, flux_indptr, flux_indices, index_
         row = np.sort(indices[indptr[i]:indptr[i + 1]])
         indices[indptr[i]:indptr[i + 1]] = row
         for q in range(row.shape[0]):
-            position[row[q]] = indptr[i] + q
+            position[row[q]] = q
         for slot in range(starts[i], starts[i + 1]):
             f = faces_of[slot]
-            target = left_position if left[f] == i else right_position
+            target = left_offset if left[f] == i else right_offset
             for k in range(flux_indptr[f], flux_indptr[f + 1]):
                 target[k] = position[flux_indices[k]]
-    return indptr, indices, left_position, right_position
+    return indices, left_offset, right_offset
 
 
 @numba.njit(cache=True)
