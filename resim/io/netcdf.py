@@ -60,6 +60,7 @@ from dataclasses import dataclass
 import h5netcdf
 import h5py
 import numpy as np
+import xarray as xr
 
 from .file_errors import FileBusy, cause, is_lock_error, writing
 from .guard import FileIdentity, OutputError, check_room
@@ -321,7 +322,11 @@ def open_results(path):
     what ``xarray.open_dataset(path, engine="h5netcdf").load()`` gives, read with h5py
     (:func:`resim.io.record_append.read_dataset`, 25 times faster)."""
     with _open(path, "r", raw=True) as f:
-        return read_dataset(f)
+        if str(f.attrs.get("resim_output_version", "")) == FORMAT_VERSION:
+            return read_dataset(f)
+    # older files: a run without wells had its `well` variable extended with the records
+    with xr.open_dataset(path, engine="h5netcdf") as dataset:
+        return dataset.load()
 
 
 @dataclass(frozen=True)

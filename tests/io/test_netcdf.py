@@ -357,3 +357,14 @@ def test_a_run_without_wells_keeps_no_wells(tmp_path):
     assert dict(open_results(path).sizes) == {"time": 3, "particle": N_PARTICLES, "well": 0,
                                               "well_step": 6}
     assert_read_as_xarray_reads(path)
+
+
+def test_a_file_of_an_older_output_version_is_read_through_xarray(tmp_path, monkeypatch):
+    import resim.io.netcdf as netcdf
+
+    path = tmp_path / "run.nc"
+    make_writer(path).append(0.0, record(0))
+    netcdf.set_attributes(path, resim_output_version="3")
+    monkeypatch.setattr(netcdf, "read_dataset", lambda f: pytest.fail("read with h5py"))
+    dataset = open_results(path)
+    assert dataset.attrs["resim_output_version"] == "3" and dataset.sizes["time"] == 1
