@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-PVI_POINTS = 201
+PVI_POINTS = 401
 """Samples of the common PVI axis of the bands."""
 END_TOLERANCE = 1e-6
 """Relative PVI by which a member's last report may fall short of the axis's end (members
@@ -30,8 +30,19 @@ def plot_study(study, directory, indicator="recovery"):
     parameters = [column for column in table.columns if _is_parameter(column, study)]
     if parameters and len(table) > 1:
         paths.append(plot_tornado(table, parameters, indicator, directory / "tornado.png",
-                                  study.name))
+                                  study.name, given_values(study, parameters)))
     return paths
+
+
+def given_values(study, columns):
+    """{column: {coordinate value: the value as the study gave it ("100 mD")}}."""
+    labels = {column: {} for column in columns}
+    for member in study.members:
+        for path, value in member.coordinates.items():
+            for column in columns:
+                if column.split(" [")[0] == path:
+                    labels[column][value] = str(member.assignment[path])
+    return labels
 
 
 def _is_parameter(column, study):
@@ -51,13 +62,30 @@ def ensemble_curves(study, variable):
         if not is_finished(member.directory(study.root), member.output_path(study.root)):
             continue
         with read_run(member.output_path(study.root), lazy=True) as data:
-            curves.append((data["pvi"].values, data[variable].values))
+            curves.append(_series(data, variable))
             ends.append(float(data["pvi"].values[-1]))
     axis = np.linspace(0.0, max(ends), PVI_POINTS)
     values = np.array([np.where(axis <= pvi[-1] * (1 + END_TOLERANCE),
                                 np.interp(axis, pvi, series), np.nan)
                        for pvi, series in curves])
     return axis, values
+
+
+def _series(data, variable):
+    """(pvi, values) of a report variable; the field water cut from the per-step well
+    series when the file has them (the producers' water over their liquid at every step),
+    far finer than the reports."""
+    if variable == "field_water_cut" and "step_pvi" in data.variables:
+        water = data["well_step_water_rate"].values
+        liquid = water + data["well_step_oil_rate"].values
+        producing = liquid > 0
+        produced = np.where(producing, liquid, 0.0).sum(axis=1)
+        cut = np.divide(np.where(producing, water, 0.0).sum(axis=1), produced,
+                        out=np.zeros_like(produced), where=produced > 0)
+        pvi = data["step_pvi"].values
+        keep = np.isfinite(pvi)
+        return np.concatenate(([0.0], pvi[keep])), np.concatenate(([0.0], cut[keep]))
+    return data["pvi"].values, data[variable].values
 
 
 def percentiles(values):
@@ -83,7 +111,7 @@ def plot_bands(study, table, path):
                                   (axes[1], "recovery_factor", "recovery factor")):
         pvi, values = ensemble_curves(study, variable)
         for curve in values:
-            axis.plot(pvi, curve, color="0.75", linewidth=0.7, zorder=1)
+            axis.plot(pvi, curve, color="0.45", linewidth=0.6, alpha=0.6, zorder=4)
         p10, p50, p90 = percentiles(values)
         axis.fill_between(pvi, p90, p10, color="tab:blue", alpha=0.25, linewidth=0,
                           label="P90 – P10", zorder=2)
@@ -95,7 +123,8 @@ def plot_bands(study, table, path):
         axis.set_xlim(0.0, pvi[-1])
         axis.set_ylim(0.0, 1.0)
         axis.grid(True, alpha=0.3)
-    axes[0].plot([], [], color="0.75", linewidth=0.7, label=f"members ({len(table)})")
+    axes[0].plot([], [], color="0.45", linewidth=0.6, alpha=0.6,
+                 label=f"members ({len(table)})")
     axes[0].legend(loc="upper left", fontsize=8)
     figure.suptitle(f"study {study.name}: {len(table)} members "
                     "(P90 is exceeded by 90 % of the members)", fontsize=10)
@@ -104,9 +133,10 @@ def plot_bands(study, table, path):
     return path
 
 
-def main_effects(table, parameters, indicator):
+def main_effects(table, parameters, indicator, labels=None):
     """[(parameter, mean at its low end, mean at its high end, low label, high label)],
-    widest swing first."""
+    widest swing first; labels: {column: {value: text}} for the levels (else the value)."""
+    labels = labels or {}
     effects = []
     for parameter in parameters:
         column = table[parameter]
@@ -115,7 +145,9 @@ def main_effects(table, parameters, indicator):
             continue
         if levels.size <= 5 or not np.issubdtype(column.dtype, np.number):
             low_mask, high_mask = column == levels[0], column == levels[-1]
-            low_label, high_label = _level(levels[0]), _level(levels[-1])
+            names = labels.get(parameter, {})
+            low_label = names.get(levels[0], _level(levels[0]))
+            high_label = names.get(levels[-1], _level(levels[-1]))
         else:
             low_cut, high_cut = np.quantile(column, [1 / 3, 2 / 3])
             low_mask, high_mask = column <= low_cut, column >= high_cut
@@ -129,7 +161,7 @@ def _level(value):
     return f"{value:.3g}" if isinstance(value, (float, np.floating)) else str(value)
 
 
-def plot_tornado(table, parameters, indicator, path, name):
+def plot_tornado(table, parameters, indicator, path, name, labels=None):
     """The sensitivity of ``indicator`` to each parameter (see the module docstring)."""
     import matplotlib
 
@@ -139,9 +171,9 @@ def plot_tornado(table, parameters, indicator, path, name):
     if indicator not in table.columns:
         raise ValueError(f"study plot: indicator {indicator!r} is not a column of the "
                          f"indicator table; columns: {', '.join(table.columns)}")
-    effects = main_effects(table, parameters, indicator)
+    effects = main_effects(table, parameters, indicator, labels)
     centre = float(table[indicator].mean())
-    figure, axis = plt.subplots(figsize=(8, 1.2 + 0.6 * max(len(effects), 1)),
+    figure, axis = plt.subplots(figsize=(9, 1.6 + 0.6 * max(len(effects), 1)),
                                 constrained_layout=True)
     for row, (parameter, low, high, low_label, high_label) in enumerate(reversed(effects)):
         axis.barh(row, low - centre, left=centre, color="tab:red", height=0.6)
@@ -150,12 +182,12 @@ def plot_tornado(table, parameters, indicator, path, name):
             axis.annotate(label, (value, row), xytext=(4 if value >= centre else -4, 0),
                           textcoords="offset points", va="center", fontsize=8,
                           ha="left" if value >= centre else "right")
-    axis.set_yticks(range(len(effects)), [e[0] for e in reversed(effects)], fontsize=9)
+    axis.set_yticks(range(len(effects)), [e[0].split(" [")[0] for e in reversed(effects)],
+                    fontsize=9)
     axis.axvline(centre, color="0.3", linewidth=1.0)
-    axis.set_xlabel(f"{indicator} (mean over the members at the parameter's low (red) and "
-                    "high (green) end)")
-    axis.set_title(f"study {name}: sensitivity of {indicator} (ensemble mean {centre:.4g})",
-                   fontsize=10)
+    axis.set_xlabel(f"mean {indicator}: parameter at its low (red) / high (green) end",
+                    fontsize=9)
+    axis.set_title(f"study {name}: {indicator}, ensemble mean {centre:.4g}", fontsize=10)
     low_edge = min([e[1] for e in effects] + [e[2] for e in effects] + [centre])
     high_edge = max([e[1] for e in effects] + [e[2] for e in effects] + [centre])
     margin = 0.25 * (high_edge - low_edge) or 0.05 * abs(centre) or 0.05
