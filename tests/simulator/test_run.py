@@ -10,6 +10,7 @@ import xarray as xr
 import resim
 from resim.simulator.stepper import SimulationError
 from resim.scene.reader import CoreyRelPerm, load_case
+from resim.simulator.records import resolved_scene
 from resim.simulator.setup import build_setup
 
 CASES_DIR = Path(__file__).resolve().parents[2] / "cases"
@@ -71,7 +72,11 @@ def test_output_is_a_netcdf_time_series_with_units(written):
             assert dataset[name].dims == dimensions, name
             assert dataset[name].attrs["units"] == units[name], name
         assert dataset["time"].attrs["units"] == "s"
-        assert dataset.attrs["scene"] == case.text and "[[wells]]" in dataset.attrs["scene"]
+        # the resolved case (what ran, with the time it was written), not the file's text
+        def undated(text):
+            return [line for line in text.splitlines() if not line.startswith("# Written by")]
+        assert undated(dataset.attrs["scene"]) == undated(resolved_scene(case))
+        assert dataset.attrs["scene"] != case.text and "[[wells]]" in dataset.attrs["scene"]
         assert dataset.attrs["resim_version"] == resim.__version__
         assert dataset.attrs["scheme"] == "conservative"
         assert dataset.attrs["conservation"].startswith("flux form")
