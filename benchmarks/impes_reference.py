@@ -1036,7 +1036,8 @@ def print_reference_sections(args, results, darts_results, reference, missing):
             darts_ok, key=lambda d: d["n_side"])))
         print()
         print(f"Errors = |value - open-DARTS {grid_label(reference['n_side'])}| of the same "
-              "quantity (BT read as above, from both solvers' reports); wall s as in the "
+              "quantity (BT read as above: resim's from its per-step series, open-DARTS's from "
+              "its reports, which puts it up to one report interval early); wall s as in the "
               "ratio table.\n")
         peers = [d for d in darts_ok if d["n_side"] < reference["n_side"]]
         for label, runs in by_configuration.items():
