@@ -235,8 +235,8 @@ def _checked_volumes(volumes, n_particles):
 
 
 def _optional(value, shape, fill, name, dtype):
-    if value is None:
-        return np.full(shape, fill, dtype=dtype)
+    if value is None:         # zeros: pages the system maps only when they are written
+        return np.zeros(shape, dtype=dtype) if fill == 0 else np.full(shape, fill, dtype=dtype)
     array = np.ascontiguousarray(value, dtype=dtype)
     if array.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {array.shape}")

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import cells2d, cells3d
+from .sparsity import index_dtype
 
 TOLERANCE = 1e-10
 """Faces and edges shorter than this fraction of the spacing are degenerate (dropped)."""
@@ -38,10 +39,13 @@ so slots per particle and 2 d floats per slot, stay at ~40 MB (2D) instead of ~6
 class VirtualFaces:
     """The faces (F of them) and cells of a cloud, in physical coordinates.
 
-    left, right (F,): the particles of each face, left < right; area (F, d): area vector
+    left, right (F,): the particles of each face, left < right (int32 below 2^31
+    particles, :func:`resim.meshless.sparsity.index_dtype`); area (F, d): area vector
     |s| n from left to right [m^(d-1)]; centroid (F, d) [m]; volumes (N,) cell volumes [m^d];
-    side_area (N, 2d) and side_centroid (N, 2d, d): the pieces of each cell on the box
-    sides (lower x, upper x, lower y, ...), with outward normals ``SIDE_NORMALS``.
+    the pieces of the cells on the box sides (lower x, upper x, lower y, ...; outward
+    normals :meth:`side_normals`) only for the B cells that have any: side_cells (B,),
+    side_cell_area (B, 2d) [m^(d-1)] and side_cell_centroid (B, 2d, d) [m]; the
+    :attr:`side_area` and :attr:`side_centroid` of every cell are made from them on access.
     """
 
     left: np.ndarray
@@ -49,8 +53,23 @@ class VirtualFaces:
     area: np.ndarray
     centroid: np.ndarray
     volumes: np.ndarray
-    side_area: np.ndarray
-    side_centroid: np.ndarray
+    side_cells: np.ndarray
+    side_cell_area: np.ndarray
+    side_cell_centroid: np.ndarray
+
+    @property
+    def side_area(self):
+        """(N, 2d) the area of each cell's piece on each box side, zero for none [m^(d-1)]."""
+        out = np.zeros((self.volumes.size, self.side_cell_area.shape[1]))
+        out[self.side_cells] = self.side_cell_area
+        return out
+
+    @property
+    def side_centroid(self):
+        """(N, 2d, d) the centroid of each cell's piece on each box side, zero for none [m]."""
+        out = np.zeros((self.volumes.size, *self.side_cell_centroid.shape[1:]))
+        out[self.side_cells] = self.side_cell_centroid
+        return out
 
     @property
     def n_faces(self):
@@ -110,8 +129,18 @@ def virtual_faces(cloud):
                          "neighbourhoods are empty or degenerate (isolated or collinear points)")
     left, right, area, centroid = _matched_faces(slots, tolerance, cloud)
     factor = float(np.prod(scale))
-    return VirtualFaces(left, right, factor * area / scale, centroid * scale, factor * volumes,
-                        factor * side_area / np.repeat(scale, 2), side_centroid * scale)
+    return _with_sides(left, right, factor * area / scale, centroid * scale, factor * volumes,
+                       factor * side_area / np.repeat(scale, 2), side_centroid * scale)
+
+
+def _with_sides(left, right, area, centroid, volumes, side_area, side_centroid):
+    """:class:`VirtualFaces` from the side pieces of every cell (N, 2d) and (N, 2d, d), kept
+    for the cells with any (a few per cent of a large cloud's)."""
+    n = volumes.size
+    cells = np.flatnonzero(_any_bit(side_area.reshape(n, -1)) |
+                           _any_bit(side_centroid.reshape(n, -1)))
+    return VirtualFaces(left, right, area, centroid, volumes, cells, side_area[cells],
+                        side_centroid[cells])
 
 
 def _clipped_in_chunks(kernel, points, cloud, width, lower, upper, tolerance):
@@ -143,6 +172,11 @@ def _clipped_in_chunks(kernel, points, cloud, width, lower, upper, tolerance):
     return volumes, side_area, side_centroid, radius, complete, [merged]
 
 
+def _any_bit(values):
+    """(rows,) True where a row of ``values`` (rows, k) holds anything but +0.0."""
+    return ((values != 0) | np.signbit(values)).any(axis=1)
+
+
 def _faces_1d(cloud):
     """1D: a face (area 1) between consecutive particles at their midpoint; the cells reach
     the box ends."""
@@ -161,7 +195,7 @@ def _faces_1d(cloud):
     side_centroid = np.zeros((x.size, 2, 1))
     side_area[order[0], 0], side_area[order[-1], 1] = 1.0, 1.0
     side_centroid[order[0], 0, 0], side_centroid[order[-1], 1, 0] = edges[0], edges[-1]
-    return VirtualFaces(low.astype(np.int64), high.astype(np.int64), area, middle[:, None],
+    return _with_sides(low.astype(np.int64), high.astype(np.int64), area, middle[:, None],
                         volumes, side_area, side_centroid)
 
 
@@ -216,7 +250,9 @@ def _matched_faces(slots, tolerance, cloud):
     from_low, from_high = order[from_low], order[from_high]
     face_area = 0.5 * (area[from_low] - area[from_high])
     face_centroid = 0.5 * (centroid[from_low] + centroid[from_high])
-    return low[from_low], high[from_low], face_area, face_centroid
+    index_type = index_dtype(cloud.n_particles)
+    return (low[from_low].astype(index_type), high[from_low].astype(index_type), face_area,
+            face_centroid)
 
 
 @numba.njit(cache=True)

@@ -156,9 +156,9 @@ class PressureSystem:
         rhs = self.full_rhs(source) - matrix @ self.dirichlet.values
         if block is not None:
             rhs = rhs - block @ self.dirichlet.values
-        rhs = rhs[self.free]
         reduced = matrix                # every particle free: S itself (no copy)
         if self._selection is not None:
+            rhs = rhs[self.free]
             indptr, indices, positions = self._selection
             n_free = self.free.size
             reduced = sp.csr_matrix((matrix.data[positions], indices, indptr),

@@ -64,6 +64,7 @@ def test_int32_patterns_give_the_int64_scheme_bit_for_bit(label, monkeypatch):
         assert getattr(narrow, name).dtype == np.uint8, name
         assert np.array_equal(getattr(narrow, name), getattr(wide, name)), name
     assert narrow.stencil[1].dtype == np.int32 and wide.stencil[1].dtype == np.int64
+    assert narrow.faces.left.dtype == np.int32 and wide.faces.left.dtype == np.int64
     for k in range(3):
         assert np.array_equal(narrow.stencil[k], wide.stencil[k])
     for name in ("left", "right", "area", "centroid", "volumes", "side_area", "side_centroid"):

@@ -45,7 +45,7 @@ class _Jumps:
     """Where a material field jumps: gradient coefficients (Q, d) without the neighbours
     across a jump, particles (N,) whose surroundings are smooth (their tensor gradient may
     move a face tensor to its centroid), and the weights (F, 2) of the two particles'
-    gradients in every face."""
+    gradients in every face, in halves (uint8: 1 and 1, or 2 and 0)."""
 
     coefficients: np.ndarray
     smooth: np.ndarray
@@ -297,10 +297,11 @@ def _two_point(points, left, right, area, tensor, scales, inverses, interface):
 
 @numba.njit(cache=True)
 def _side_weight_table(left, right, tensor, scales, inverses, interface):
-    """(F, 2) weights of the two particles' gradients in every face: 1/2 each, or only the
-    one whose M is compatible with the face tensor when the other's is not."""
+    """(F, 2) weights of the two particles' gradients in every face, in halves: 1/2 each
+    (1, 1), or only the one whose M is compatible with the face tensor when the other's is
+    not (2, 0)."""
     d = tensor.shape[1]
-    out = np.full((left.shape[0], 2), 0.5)
+    out = np.ones((left.shape[0], 2), dtype=np.uint8)
     pair = np.empty((d, d))
     pair_inverse = np.empty((d, d))
     for f in range(left.shape[0]):
@@ -310,9 +311,9 @@ def _side_weight_table(left, right, tensor, scales, inverses, interface):
         ok_a = _face_contrast(tensor, scales, inverses, a, pair, pair_inverse) <= SMOOTH_CONTRAST
         ok_b = _face_contrast(tensor, scales, inverses, b, pair, pair_inverse) <= SMOOTH_CONTRAST
         if ok_a and not ok_b:
-            out[f, 0], out[f, 1] = 1.0, 0.0
+            out[f, 0], out[f, 1] = 2, 0
         elif ok_b and not ok_a:
-            out[f, 0], out[f, 1] = 0.0, 1.0
+            out[f, 0], out[f, 1] = 0, 2
     return out
 
 

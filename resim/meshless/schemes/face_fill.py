@@ -123,7 +123,8 @@ def fill_faces(faces, points, left, right, area, centroid, tensor, scales, inver
                position_indptr, positions, data, tau_out):
     """Write the outflow coefficients of each of ``faces`` (k,) into its row of the flux
     matrix (``data``, rows ``indptr``; entry positions of :func:`flux_positions`) and its
-    two-point coefficient into ``tau_out`` (F,); the other faces are left as they are."""
+    two-point coefficient into ``tau_out`` (F,); the other faces are left as they are.
+    ``side_weights`` (F, 2): the weights of the two gradients in halves (uint8)."""
     d = points.shape[1]
     pair = np.empty((d, d))
     shift = np.empty((d, d))
@@ -177,7 +178,7 @@ def fill_faces(faces, points, left, right, area, centroid, tensor, scales, inver
         q += 2
         for side in range(2):
             owner = a if side == 0 else b
-            weight = side_weights[f, side]
+            weight = 0.5 * side_weights[f, side]      # stored in halves
             if weight == 0.0:
                 q += offsets[owner + 1] - offsets[owner]
                 continue
