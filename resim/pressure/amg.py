@@ -22,7 +22,8 @@ stencil terms): the AMG structure leaves them out (the Krylov method does not)."
 class AMGHierarchy:
     """A classical (Ruge-Stueben) AMG V-cycle whose operators can be refreshed.
 
-    The structure (C/F splittings, interpolations P and restrictions R = P^T) is pyamg's,
+    The structure (C/F splittings, interpolations P and restrictions R = P^T, kept as the
+    transposed view of P) is pyamg's,
     built once for a matrix; :meth:`refresh` recomputes only the Galerkin operators
     R A P of a new matrix on the same pattern and the coarsest LU (a fifth of a build),
     which on a time loop's slowly changing mobility converges as fast as a new build.
@@ -45,13 +46,14 @@ class AMGHierarchy:
         self._shape = matrix.shape
         fine = self.compress(matrix)
         built = pyamg.ruge_stuben_solver(fine, max_coarse=1000, coarse_solver="splu")
-        self.transfers = [(level.P.tocsr(), level.R.tocsr()) for level in built.levels[:-1]]
+        # R = P^T (pyamg's classical R): its CSC view of P's arrays, no values of its own
+        self.transfers = [(level.P.tocsr(), level.P.tocsr().T) for level in built.levels[:-1]]
         coarse = _ones(fine)
         del built, fine          # pyamg's coarse operators: the refresh below computes its own
         self._patterns = []      # (A P, R A P) of every level, structural
         for interpolation, restriction in self.transfers:
             left = _structural_product(coarse, _ones(interpolation))
-            product = _structural_product(_ones(restriction), _ones_of(left))
+            product = _structural_product(_ones(restriction.tocsr()), _ones_of(left))
             self._patterns.append((left, product))
             coarse = _ones_of(product)
         del coarse
@@ -84,8 +86,8 @@ class AMGHierarchy:
         operators = [self.compress(matrix)]
         for (interpolation, restriction), (left, product) in zip(self.transfers,
                                                                  self._patterns):
-            operators.append(_product(restriction, _product(operators[-1], interpolation,
-                                                            left), product))
+            operators.append(_transposed_product(
+                interpolation, _product(operators[-1], interpolation, left), product))
         self.operators = operators
         self._coarse = spla.splu(operators[-1].tocsc())
 
@@ -154,6 +156,32 @@ def _product(left, right, pattern):
     _product_values(left.indptr, left.indices, left.data, right.indptr, right.indices,
                     right.data, indptr, indices, data)
     return sp.csr_matrix((data, indices, indptr), shape=shape)
+
+
+def _transposed_product(left, right, pattern):
+    """left^T @ right (CSR, left and right CSR with as many rows) on a pattern of
+    :func:`_structural_product`: R A P with R = P^T from P itself, each value summed in the
+    order of ``_product(left^T as CSR, right)``, bit for bit."""
+    indptr, indices, shape = pattern
+    data = np.zeros(indices.size)
+    _transposed_product_values(left.indptr, left.indices, left.data, right.indptr,
+                               right.indices, right.data, indptr, indices, data)
+    return sp.csr_matrix((data, indices, indptr), shape=shape)
+
+
+@numba.njit(cache=True)
+def _transposed_product_values(a_indptr, a_indices, a_data, b_indptr, b_indices, b_data,
+                               c_indptr, c_indices, c_data):
+    """Values of C = A^T B into C's pattern (sorted rows holding every structural entry):
+    row by row of A and B (ascending, as the rows of A^T hold them), each entry's position
+    in C's row found by bisection."""
+    for i in range(a_indptr.shape[0] - 1):
+        for p in range(a_indptr[i], a_indptr[i + 1]):
+            row, value = a_indices[p], a_data[p]
+            start, stop = c_indptr[row], c_indptr[row + 1]
+            for q in range(b_indptr[i], b_indptr[i + 1]):
+                k = start + np.searchsorted(c_indices[start:stop], b_indices[q])
+                c_data[k] += value * b_data[q]
 
 
 @numba.njit(cache=True)

@@ -11,6 +11,7 @@ from resim.pressure.amg import (
     _ones,
     _product,
     _structural_product,
+    _transposed_product,
     right_gmres,
 )
 from resim.pressure.boundary import parse_dirichlet
@@ -98,6 +99,25 @@ def test_refreshed_operators_are_the_galerkin_products(flood):
         reference = restriction @ (hierarchy.operators[level] @ interpolation)
         difference = abs(hierarchy.operators[level + 1] - reference).max()
         assert difference <= 1e-13 * abs(reference).max()
+
+
+def test_the_restriction_from_the_interpolation_gives_the_explicit_one_bit_for_bit(flood):
+    """R A P with R = P^T taken from P gives the product with R stored as CSR, and the
+    cycle's restriction (P's transposed view) the same values."""
+    hierarchy = AMGHierarchy(flood[0][0])
+    fine = hierarchy.operators[0]
+    vector = np.random.default_rng(5).normal(size=fine.shape[0])
+    for level, (interpolation, restriction) in enumerate(hierarchy.transfers):
+        operator = hierarchy.operators[level]
+        explicit = interpolation.T.tocsr()
+        left, product = hierarchy._patterns[level]
+        middle = _product(operator, interpolation, left)
+        ours = _transposed_product(interpolation, middle, product)
+        theirs = _product(explicit, middle, product)
+        assert np.array_equal(ours.data, theirs.data)
+        assert np.array_equal(ours.data, hierarchy.operators[level + 1].data)
+        assert np.array_equal(restriction @ vector, explicit @ vector)
+        vector = explicit @ vector
 
 
 def test_the_product_kernel_holds_every_structural_entry():
