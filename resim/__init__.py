@@ -10,6 +10,8 @@ name                   what
 ``load_case``          read and validate a scene file into a :class:`Case`
 ``loads_case``         the same from scene text (e.g. a study member's resolved case)
 ``study``              a sweep or ensemble of a case on dask.distributed (:mod:`resim.study`)
+``breakthrough``       when a run's water cut first exceeds a threshold, from its per-step
+                       well series (:func:`resim.io.well_series.breakthrough`)
 ``Case``               the validated case (mutable dataclasses, SI values)
 ``solve_pressure``     the pressure equation on any cloud (verification mode)
 ``lattice`` ...        cloud generators: ``lattice``, ``perturbed_lattice``,
@@ -41,6 +43,7 @@ _API = {
     "load_case": "resim.scene.reader",
     "loads_case": "resim.scene.reader",
     "study": "resim.study.runner",
+    "breakthrough": "resim.io.well_series",
     "Case": "resim.scene.case",
     "solve_pressure": "resim.pressure.solve",
     "lattice": "resim.meshless.generators",

@@ -16,7 +16,7 @@ import resim
 PUBLIC = ["Case", "RunSummary", "SimulationError", "RunInterrupted", "RestartError",
           "OutputError", "cloud_from_points", "distorted_lattice",
           "inclusion_lattice", "lattice", "load_case", "loads_case", "perturbed_lattice",
-          "run", "solve_pressure", "study", "__version__"]
+          "run", "solve_pressure", "study", "breakthrough", "__version__"]
 
 
 def test_the_public_api_is_exactly_the_documented_names():

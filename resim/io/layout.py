@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FORMAT_VERSION = "3"
-"""3: records carry the state at the start of their pressure interval (interval_*)."""
+FORMAT_VERSION = "4"
+"""4: the per-step well series (dimension ``well_step``); 3: records carry the state at the
+start of their pressure interval (interval_*)."""
 MISSING_INTEGER = -1
 """Stored for an integer record variable that a record did not give."""
 

@@ -64,7 +64,7 @@ import xarray as xr
 
 from .file_errors import FileBusy, cause, is_lock_error, writing
 from .guard import FileIdentity, OutputError, check_room
-from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, MISSING_INTEGER,
+from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, FORMAT_VERSION, MISSING_INTEGER,
                      RATE_SIGN, RECORD_VARIABLES, STATIC_VARIABLES, TIME_SPEC, WELL_CONTROLS,
                      WELL_SPEC, VariableSpec, check_global_attrs, check_is_time_series,
                      check_particle_attrs, check_positions, check_record, check_time,
@@ -76,9 +76,6 @@ from .well_series import STEP_TIME, STEP_VARIABLES, check_rows, rows_after
 
 log = logging.getLogger("resim")
 
-FORMAT_VERSION = "4"
-"""4: the per-step well series (dimension ``well_step``); 3: records carry the state at the
-start of their pressure interval (interval_*)."""
 WRITE_EVERY = 2.0
 """[s] wall time a run's records wait in memory before they are written together (the first
 at once): one open of the file per write instead of one per report."""

@@ -196,9 +196,10 @@ _NETCDF_INTERNAL = {"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcd
 _PHONY_DIMENSION = "This is a netCDF dimension but not a netCDF variable."
 
 
-def read_dataset(f):
-    """The whole run file as an in-memory, CF-decoded ``xarray.Dataset`` from an open h5py
-    file ``f`` (what ``xarray.open_dataset(path, engine="h5netcdf").load()`` gives)."""
+def read_dataset(f, lazy=False):
+    """The whole run file as a CF-decoded ``xarray.Dataset`` from an open h5py file ``f``
+    (what ``xarray.open_dataset(path, engine="h5netcdf").load()`` gives): in memory, or
+    with ``lazy`` as dask arrays over the open file (which must then stay open)."""
     names = {int(dataset.attrs["_Netcdf4Dimid"]): name for name, dataset in f.items()
              if isinstance(dataset, h5py.Dataset) and "_Netcdf4Dimid" in dataset.attrs and
              dataset.attrs.get("CLASS") == b"DIMENSION_SCALE"}
@@ -209,6 +210,13 @@ def read_dataset(f):
             continue
         dimensions = tuple(names[int(i)] for i in dataset.attrs["_Netcdf4Coordinates"]) \
             if "_Netcdf4Coordinates" in dataset.attrs else (name,)
+        if lazy and dataset.ndim and dataset.dtype.kind != "O":
+            import dask.array
+
+            values = dask.array.from_array(dataset, chunks=dataset.chunks or dataset.shape,
+                                           lock=True)
+            variables[name] = xr.Variable(dimensions, values, _attributes(dataset.attrs))
+            continue
         values = dataset[()]
         if values.dtype.kind == "O":        # variable-length strings
             values = np.array([_text(v) for v in values.ravel()], dtype=str).reshape(

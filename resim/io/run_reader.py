@@ -1,92 +1,42 @@
-"""Reading a run file fast: h5py straight into an xarray Dataset, optionally lazy.
+"""Reading run files lazily: a run's time series as dask arrays over the open file.
 
-``xarray.open_dataset(path, engine="h5netcdf")`` gives the same Dataset, but h5netcdf
-works out the size of an unlimited dimension by dereferencing every variable attached to
-it, at every shape it reports: for a run file (~50 variables on ``time``) that is ~130,000
-HDF5 look-ups and 0.5-1.5 s for a file of any size, which a study opening dozens of member
-files cannot afford. :func:`read_run` reads each variable's dimension names once from its
-``DIMENSION_LIST`` (the netCDF-4 dimension scales), builds the Dataset from the h5py
-datasets (NumPy arrays, or dask arrays over the open file with ``lazy=True``) and applies
-xarray's own CF decoding, so the result equals ``open_dataset``'s
-(``xarray.testing.assert_identical``, tested).
+:func:`resim.io.netcdf.open_results` reads a whole run file into memory (with h5py, as
+xarray would decode it: through h5netcdf every variable's shape looks the unlimited
+dimensions' sizes up over all their variables, 1.5 s for a small file). A study opening
+dozens of member files at once needs them on demand instead: :func:`read_run` gives the
+same Dataset (``xarray.testing.assert_identical`` with ``open_results``, tested) with dask
+arrays over the open file, read when computed; ``dataset.close()`` closes the file. Files
+of older output versions are opened through xarray, lazily too.
 """
 
 import h5py
-import numpy as np
 
-HDF5_ATTRIBUTES = frozenset({"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME",
-                             "_Netcdf4Dimid", "_Netcdf4Coordinates", "_nc3_strict",
-                             "_NCProperties"})
-"""Attributes of the netCDF-4 / HDF5 machinery, not of the data."""
-
-NOT_A_VARIABLE = "This is a netCDF dimension but not a netCDF variable."
+from .layout import FORMAT_VERSION
+from .record_append import RAW_CHUNK_CACHE, read_dataset
 
 
-def read_run(path, lazy=False):
-    """The run file at ``path`` as an xarray Dataset.
-
-    lazy=False: every array read into memory and the file closed; lazy=True: dask arrays
-    over the open file, closed with the Dataset (``dataset.close()``).
-    """
+def read_run(path, lazy=True):
+    """The run file at ``path`` as an xarray Dataset: dask arrays over the open file
+    (``lazy``), or in memory with the file closed again."""
     import xarray as xr
 
-    handle = h5py.File(path, "r")
+    if not h5py.is_hdf5(path):
+        raise ValueError(f"{path}: not a resim run file (not NetCDF-4/HDF5)")
+    handle = h5py.File(path, "r", rdcc_nbytes=RAW_CHUNK_CACHE)
+    if str(handle.attrs.get("resim_output_version", "")) != FORMAT_VERSION:
+        handle.close()
+        dataset = xr.open_dataset(path, engine="h5netcdf", chunks={} if lazy else None)
+        return dataset if lazy else dataset.load()
     try:
-        variables = {}
-        for name, dataset in handle.items():
-            if not isinstance(dataset, h5py.Dataset) or _is_bare_dimension(dataset):
-                continue
-            variables[name] = xr.Variable(_dimensions(handle, name, dataset),
-                                          _values(dataset, lazy), _attributes(dataset.attrs))
-        attrs = _attributes(handle.attrs)
-        result = xr.decode_cf(xr.Dataset(variables, attrs=attrs))
+        dataset = read_dataset(handle, lazy=lazy)
     except BaseException:
         handle.close()
         raise
     if lazy:
-        result.set_close(handle.close)
+        dataset.set_close(handle.close)
     else:
         handle.close()
-    return result
-
-
-def _is_bare_dimension(dataset):
-    name = dataset.attrs.get("NAME")
-    if isinstance(name, bytes):
-        name = name.decode()
-    return isinstance(name, str) and name.startswith(NOT_A_VARIABLE)
-
-
-def _dimensions(handle, name, dataset):
-    """The dimension names of a dataset (a dimension scale is its own dimension)."""
-    listed = dataset.attrs.get("DIMENSION_LIST")
-    if listed is None:
-        return (name,) if dataset.ndim == 1 else tuple(f"dim_{k}" for k in range(dataset.ndim))
-    return tuple(handle[references[0]].name.rsplit("/", 1)[-1] for references in listed)
-
-
-def _values(dataset, lazy):
-    if h5py.check_string_dtype(dataset.dtype) is not None:
-        return np.asarray(dataset.asstr()[()], dtype=object)
-    if not lazy or dataset.ndim == 0:
-        return dataset[()]
-    import dask.array
-
-    return dask.array.from_array(dataset, chunks=dataset.chunks or dataset.shape,
-                                 lock=True)
-
-
-def _attributes(attrs):
-    values = {}
-    for key, value in attrs.items():
-        if key in HDF5_ATTRIBUTES:
-            continue
-        if isinstance(value, bytes):
-            value = value.decode()
-        elif isinstance(value, np.ndarray) and value.dtype.kind in "SO":
-            value = [v.decode() if isinstance(v, bytes) else v for v in value.tolist()]
-        values[key] = value
-    return values
+    return dataset
 
 
 __all__ = ["read_run"]
