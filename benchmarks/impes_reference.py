@@ -4,8 +4,10 @@
 Scenario: cases/quarter_five_spot.toml (600 m x 600 m x 10 m, 300 mD, porosity 0.2,
 water 1 cP, oil 5 cP, Corey 2/2, swc = sor = 0.1, water injector 200 m3/day at
 (0, 0), producer at 150 bar BHP at (600, 600), to 1.0 PVI), reported every
-0.01 PVI so open-DARTS's breakthrough time is resolved (resim's is read from its per-step
-well series). Every (resolution, transport step,
+0.01 PVI. Both breakthrough times are read at the solvers' own step resolution: resim's
+from its per-step well series, open-DARTS's from the producer's cut after every converged
+time step; the readings from the reports are kept (``breakthrough_pvi_reports``).
+Every (resolution, transport step,
 transport order) configuration runs in its own subprocess, after a small warm-up run
 (numba compile or cache load, solver imports) that is not counted; so does every
 open-DARTS run (in the interpreter given by --darts-python).
@@ -93,7 +95,8 @@ def load_average():
 
 
 def breakthrough_pvi(pvi, cut, threshold=BREAKTHROUGH_CUT):
-    """PVI where the field water cut first exceeds ``threshold``, linear between reports.
+    """PVI where the water cut first exceeds ``threshold``, linear between samples (reports
+    or time steps).
 
     None when it never does.
     """
@@ -111,6 +114,13 @@ def cut_after_breakthrough(cut, threshold=BREAKTHROUGH_CUT):
     far above the threshold, the front arrived within one report interval and the
     interpolated breakthrough sits just after the report before it."""
     return next((float(value) for value in cut if value > threshold), None)
+
+
+def step_interval_at(pvi, cut, threshold=BREAKTHROUGH_CUT):
+    """The PVI length of the step (or report interval) in which the cut first exceeds
+    ``threshold``: how finely that breakthrough is resolved. None when it never does."""
+    k = next((k for k, value in enumerate(cut) if value > threshold), None)
+    return None if k is None or k == 0 else float(pvi[k]) - float(pvi[k - 1])
 
 
 def value_at(pvi, values, target):
@@ -313,6 +323,12 @@ def run_darts(scenario, spacing, report_every_pvi, end_pvi):
     water cut is f_w(S_w) of the producer's cell (what a well produces from its block),
     the recovery is the oil mass that left the reservoir over the initial oil mass and
     the PVI is injection rate x time / pore volume.
+
+    The producer's cut is also sampled after every converged open-DARTS time step (the
+    model's ``after_converged_timestep`` hook; one cell, so it costs nothing measurable),
+    and ``breakthrough_pvi`` is read from those steps, linear between them, as resim's
+    is from its per-step well series; ``breakthrough_pvi_reports`` is the reading from the
+    reports.
     """
     import contextlib
     import shutil
@@ -371,6 +387,13 @@ def run_darts(scenario, spacing, report_every_pvi, end_pvi):
                 self.reservoir.add_perforation(w["name"], (i, j, 1), well_diameter=2 * w["radius"],
                                                skin=w["skin"])
 
+        def after_converged_timestep(self):
+            super().after_converged_timestep()
+            cell = np.array(self.physics.engine.X, copy=False)[2 * producer_cell:
+                                                                2 * producer_cell + 2]
+            step_days.append(float(self.physics.engine.t))
+            step_cut.append(float(fractional_flow(cell_water_saturation(cell[0], cell[1]))))
+
         def set_solver(self):
             self.ts_control.dt_first = DARTS_DT_FIRST
             self.ts_control.dt_max = DARTS_DT_MAX
@@ -412,13 +435,18 @@ def run_darts(scenario, spacing, report_every_pvi, end_pvi):
     p_j = 0 if producer["position"][1] < sc["lower"][1] + lengths[1] / 2 else ny - 1
     producer_cell = p_j * nx + p_i
     rock_compressibility = 1e-6
+    step_days, step_cut = [], []   # [day], producer cut after each converged time step
+
+    def cell_water_saturation(p, zw):
+        """S_w from pressure [bar] and water mass fraction (arrays or scalars)."""
+        vw = zw / (sc["water_density"] * (1 + DARTS_COMPRESSIBILITY * (p - 1.0)))
+        vo = (1 - zw) / (sc["oil_density"] * (1 + DARTS_COMPRESSIBILITY * (p - 1.0)))
+        return vw / (vw + vo)
 
     def saturation_and_oil(x, n):
         p, zw = x[0:2 * n:2], x[1:2 * n:2]
-        rho_w = sc["water_density"] * (1 + DARTS_COMPRESSIBILITY * (p - 1.0))
         rho_o = sc["oil_density"] * (1 + DARTS_COMPRESSIBILITY * (p - 1.0))
-        vw, vo = zw / rho_w, (1 - zw) / rho_o
-        sw = vw / (vw + vo)
+        sw = cell_water_saturation(p, zw)
         oil_mass = (sc["porosity"] * (1 + rock_compressibility * (p - 1.0)) * (1 - sw) * rho_o).sum()
         return sw, oil_mass
 
@@ -443,6 +471,8 @@ def run_darts(scenario, spacing, report_every_pvi, end_pvi):
             x = np.array(model.physics.engine.X, copy=False)
             sw, oil0 = saturation_and_oil(x, n)
             pvi, cut, recovery = [0.0], [float(fractional_flow(sw[producer_cell]))], [0.0]
+            step_days.append(0.0)
+            step_cut.append(cut[0])
             reports = int(round(end_pvi / report_every_pvi))
             for _ in range(reports):
                 model.run(interval_days, save_well_data=False, save_well_data_after_run=False,
@@ -457,12 +487,16 @@ def run_darts(scenario, spacing, report_every_pvi, end_pvi):
             stats = model.nonlinear_solver.stats
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+    step_pvi = [t * day * injection / pore_volume for t in step_days]
     return {"n_side": nx, "cells": nx * ny, "init_s": init_seconds, "total_s": total,
             "cpu_s": cpu, "steps": int(stats.n_timesteps_total),
             "wasted_steps": int(stats.n_timesteps_wasted), "newton": int(stats.n_newton_total),
             "linear": int(stats.n_linear_total),
-            "breakthrough_pvi": breakthrough_pvi(pvi, cut),
+            "breakthrough_pvi": breakthrough_pvi(step_pvi, step_cut),
+            "breakthrough_pvi_reports": breakthrough_pvi(pvi, cut),
             "cut_after_breakthrough": cut_after_breakthrough(cut),
+            "cut_after_breakthrough_steps": cut_after_breakthrough(step_cut),
+            "step_pvi_at_breakthrough": step_interval_at(step_pvi, step_cut),
             "water_cut": value_at(pvi, cut, END_PVI), "recovery": value_at(pvi, recovery, END_PVI),
             "end_pvi": pvi[-1]}
 
@@ -633,16 +667,18 @@ def comparison_table(results):
 
 def darts_table(darts_results):
     headers = ["grid", "cells", "total s", "init s", "cpu s", "steps", "wasted", "newton its",
-               "linear its", "BT PVI", "WC@1", "RF@1"]
+               "linear its", "BT PVI", "BT step", "BT reports", "WC@1", "RF@1"]
     rows = []
     for d in darts_results:
         if "failed" in d:
-            rows.append([grid_label(d["n_side"])] + ["-"] * 10 + [d["failed"][:70]])
+            rows.append([grid_label(d["n_side"])] + ["-"] * 12 + [d["failed"][:70]])
             continue
         rows.append([grid_label(d["n_side"]), f"{d['cells']:,}", fmt(d["total_s"], ".2f"),
                      fmt(d["init_s"], ".2f"), fmt(d["cpu_s"], ".2f"), str(d["steps"]),
                      str(d["wasted_steps"]), str(d["newton"]), str(d["linear"]),
-                     fmt(d["breakthrough_pvi"], ".4f"), fmt(d["water_cut"], ".4f"),
+                     fmt(d["breakthrough_pvi"], ".4f"),
+                     fmt(d.get("step_pvi_at_breakthrough"), ".4f"),
+                     fmt(d.get("breakthrough_pvi_reports"), ".4f"), fmt(d["water_cut"], ".4f"),
                      fmt(d["recovery"], ".4f")])
     return markdown(headers, rows)
 
@@ -975,18 +1011,20 @@ def print_reference_sections(args, results, darts_results, reference, missing):
     print(f"BT = breakthrough: the PVI at which the field water cut first exceeds "
           f"{BREAKTHROUGH_CUT:g}; resim's from its per-step well series "
           "(resim.io.well_series.breakthrough: the producer's cut at every transport step, "
-          "linear between steps), open-DARTS's from its reports (every "
-          f"{args.report_every_pvi:g} PVI, linear in PVI between the first report above it "
-          "and the one before); WC@1, RF@1 = field water cut and recovery factor at 1 PVI (the "
-          "last report); max|bal| = worst |water balance| / pore volume over the reports.")
+          "linear between steps), open-DARTS's likewise from the producer cell's f_w(S_w) "
+          "after every converged open-DARTS time step (`BT step` in its table = the PVI "
+          "length of the step of the crossing); WC@1, RF@1 = field water cut and recovery "
+          "factor at 1 PVI (the last report); max|bal| = worst |water balance| / pore volume "
+          "over the reports.")
     jumps = [r["cut_after_breakthrough"] for r in ok_runs(darts_results)
              if r.get("cut_after_breakthrough") is not None]
     if jumps:
         print(f"At open-DARTS's first report above {BREAKTHROUGH_CUT:g} the water cut is "
               f"already {min(jumps):.2f}-{max(jumps):.2f}: the front arrives within one report "
-              "interval, so the interpolation puts its BT just after the report before it and "
-              f"resolves it to about {args.report_every_pvi:g} PVI (early); resim's BT read "
-              "from the reports the same way is in the CSV as breakthrough_pvi_reports.")
+              "interval, so a BT read from the reports (linear between the first report above "
+              "the threshold and the one before) sits just after the report before it, up to "
+              f"{args.report_every_pvi:g} PVI early: open-DARTS's is its table's `BT reports`, "
+              "resim's is in the CSV as breakthrough_pvi_reports.")
     print()
     comparison = comparison_table(results)
     if comparison:
@@ -1004,7 +1042,8 @@ def print_reference_sections(args, results, darts_results, reference, missing):
               f"OBL steps {DARTS_OBL_P_STEP:g} bar / {DARTS_OBL_Z_STEP:g}, dt_first "
               f"{DARTS_DT_FIRST:g} day, dt_max {DARTS_DT_MAX:g} day, phase compressibility "
               f"{DARTS_COMPRESSIBILITY:g} 1/bar, wells in the corner cells, run to each report "
-              f"({args.report_every_pvi:g} PVI) and sampled there like resim; total = model "
+              f"({args.report_every_pvi:g} PVI) and sampled there like resim, the producer's "
+              "cut also after every converged time step (for BT); total = model "
               "build + init + run.\n")
         print(darts_table(darts_results))
         print()
@@ -1036,9 +1075,8 @@ def print_reference_sections(args, results, darts_results, reference, missing):
             darts_ok, key=lambda d: d["n_side"])))
         print()
         print(f"Errors = |value - open-DARTS {grid_label(reference['n_side'])}| of the same "
-              "quantity (BT read as above: resim's from its per-step series, open-DARTS's from "
-              "its reports, which puts it up to one report interval early); wall s as in the "
-              "ratio table.\n")
+              "quantity (BT read as above, both at their own time-step resolution); wall s as "
+              "in the ratio table.\n")
         peers = [d for d in darts_ok if d["n_side"] < reference["n_side"]]
         for label, runs in by_configuration.items():
             equal_error[label] = equal_error_rows(runs, peers)
