@@ -8,9 +8,10 @@ Usage::
     python benchmarks/study_sweep.py --members 8 --spacing 30 --workers 2
 
 The members vary the oil viscosity, the injection rate and the permeability (a factorial
-design; with fewer members the first levels are taken). First one member is run in this
-process twice (the first run loads or compiles the numba kernels) and the second run's
-wall time is "one member's time" t1; then the study runs in a fresh directory on a
+design; with fewer members the first levels are taken). One member is run in this
+process four times (the first loads or compiles the numba kernels) before the study and
+again after it; the mean of the two medians is "one member's time" t1 (their difference
+shows how much the load changed meanwhile). The study runs in a fresh directory on a
 LocalCluster started by the study (so its wall time includes starting the cluster and
 each worker's first run). Printed: t1, the ideal members * t1 / workers, the study wall
 time and its ratio to the ideal, the mean member wall time inside the workers, and the
@@ -43,19 +44,20 @@ def sweep_members(count):
     return [dict(zip(paths, values)) for values in combinations]
 
 
-def one_member_seconds(spacing, directory):
-    """Wall time [s] of one member run in this process (the second of two runs)."""
+def one_member_seconds(spacing, directory, repeat=3):
+    """Median wall time [s] of ``repeat`` member runs in this process (after one more run
+    that loads or compiles the numba kernels)."""
     from resim.scene.reader import load_case
     from resim.simulator.run import run
 
     seconds = []
-    for attempt in range(2):
+    for attempt in range(repeat + 1):
         case = load_case(CASE)
         case.particles.spacing = spacing
         started = time.perf_counter()
         run(case, Path(directory) / f"one_{attempt}.nc", overwrite=True)
         seconds.append(time.perf_counter() - started)
-    return seconds[-1]
+    return float(sorted(seconds[1:])[len(seconds[1:]) // 2])
 
 
 def main(argv=None):
@@ -69,7 +71,7 @@ def main(argv=None):
 
     directory = tempfile.mkdtemp(prefix="resim-study-bench-")
     try:
-        t1 = one_member_seconds(args.spacing, directory)
+        before = one_member_seconds(args.spacing, directory)
         base = load_case(CASE)
         base.particles.spacing = args.spacing
         started = time.perf_counter()
@@ -77,13 +79,16 @@ def main(argv=None):
                        output=Path(directory) / "sweep", name="sweep", workers=args.workers,
                        progress=False, retries=0)
         wall = time.perf_counter() - started
+        after = one_member_seconds(args.spacing, directory)
+        t1 = 0.5 * (before + after)
         walls = [s["wall_seconds"] for s in result.statuses.values()]
         runs = [s.get("run_seconds", s["wall_seconds"]) for s in result.statuses.values()]
         ideal = args.members * t1 / args.workers
         overhead = (args.workers * wall - sum(walls)) / args.members
         print(f"{args.members} members at {args.spacing:g} m on {args.workers} workers "
               f"(load {os.getloadavg()[0]:.2f}); failed: {len(result.failures)}")
-        print(f"one member in-process t1 = {t1:.3f} s; ideal members * t1 / workers = "
+        print(f"one member in-process t1 = {t1:.3f} s (median of 3 runs before the study "
+              f"{before:.3f} s, after {after:.3f} s); ideal members * t1 / workers = "
               f"{ideal:.2f} s")
         print(f"study wall {wall:.2f} s = {wall / ideal:.3f} x ideal; member wall in the "
               f"workers {sum(walls) / len(walls):.3f} s on average (the run itself "

@@ -98,7 +98,7 @@ def run(args):
     from .simulator.errors import SimulationError
     from .simulator.interrupts import EXIT_CODES, RunInterrupted
     from .simulator.run import RestartError
-    from .simulator.run import run as run_case
+    from .simulator.run import run_to_file
 
     try:
         case = load_case(args.case)
@@ -110,8 +110,8 @@ def run(args):
                                  f"such as {os.path.join(args.output, case.name + '.nc')!r}"))
     try:
         output.parent.mkdir(parents=True, exist_ok=True)
-        _, summary = run_case(case, output, restart=args.restart, overwrite=args.overwrite,
-                              progress=not args.quiet, return_summary=True)
+        summary = run_to_file(case, output, restart=args.restart,
+                              overwrite=args.overwrite, progress=not args.quiet)
     except RunInterrupted as stop:
         _ignore_signals()       # stopping: a second Ctrl-C must not kill the exit half way
         last = "" if stop.last_record_time is None else \

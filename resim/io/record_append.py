@@ -196,19 +196,23 @@ _NETCDF_INTERNAL = {"DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME", "_Netcd
 _PHONY_DIMENSION = "This is a netCDF dimension but not a netCDF variable."
 
 
-def read_dataset(f, lazy=False):
+def read_dataset(f, lazy=False, names=None):
     """The whole run file as a CF-decoded ``xarray.Dataset`` from an open h5py file ``f``
     (what ``xarray.open_dataset(path, engine="h5netcdf").load()`` gives): in memory, or
-    with ``lazy`` as dask arrays over the open file (which must then stay open)."""
-    names = {int(dataset.attrs["_Netcdf4Dimid"]): name for name, dataset in f.items()
-             if isinstance(dataset, h5py.Dataset) and "_Netcdf4Dimid" in dataset.attrs and
-             dataset.attrs.get("CLASS") == b"DIMENSION_SCALE"}
+    with ``lazy`` as dask arrays over the open file (which must then stay open); ``names``:
+    only these variables (and the dimension coordinates)."""
+    dimension_names = {int(dataset.attrs["_Netcdf4Dimid"]): name for name, dataset in f.items()
+                       if isinstance(dataset, h5py.Dataset) and "_Netcdf4Dimid" in
+                       dataset.attrs and dataset.attrs.get("CLASS") == b"DIMENSION_SCALE"}
     variables = {}
     for name, dataset in f.items():
         if not isinstance(dataset, h5py.Dataset) or \
                 _text(dataset.attrs.get("NAME", b"")).startswith(_PHONY_DIMENSION):
             continue
-        dimensions = tuple(names[int(i)] for i in dataset.attrs["_Netcdf4Coordinates"]) \
+        if names is not None and name not in names and name not in dimension_names.values():
+            continue
+        dimensions = tuple(dimension_names[int(i)]
+                           for i in dataset.attrs["_Netcdf4Coordinates"]) \
             if "_Netcdf4Coordinates" in dataset.attrs else (name,)
         if lazy and dataset.ndim and dataset.dtype.kind != "O":
             import dask.array

@@ -15,9 +15,10 @@ from .layout import FORMAT_VERSION
 from .record_append import RAW_CHUNK_CACHE, read_dataset
 
 
-def read_run(path, lazy=True):
+def read_run(path, lazy=True, names=None):
     """The run file at ``path`` as an xarray Dataset: dask arrays over the open file
-    (``lazy``), or in memory with the file closed again."""
+    (``lazy``), or in memory with the file closed again; ``names``: only these variables
+    (and the dimension coordinates), e.g. a study's indicators, which need no map."""
     import xarray as xr
 
     if not h5py.is_hdf5(path):
@@ -26,9 +27,11 @@ def read_run(path, lazy=True):
     if str(handle.attrs.get("resim_output_version", "")) != FORMAT_VERSION:
         handle.close()
         dataset = xr.open_dataset(path, engine="h5netcdf", chunks={} if lazy else None)
+        if names is not None:
+            dataset = dataset[[name for name in names if name in dataset.variables]]
         return dataset if lazy else dataset.load()
     try:
-        dataset = read_dataset(handle, lazy=lazy)
+        dataset = read_dataset(handle, lazy=lazy, names=names)
     except BaseException:
         handle.close()
         raise

@@ -90,6 +90,15 @@ def run(case_or_path, output=None, *, restart=False, overwrite=False, progress=F
     return (dataset, summary) if return_summary else dataset
 
 
+def run_to_file(case, output, *, restart=False, overwrite=False, progress=False):
+    """Run a validated case to the NetCDF file ``output`` and return its
+    :class:`RunSummary`, without reading the results back (for callers that only need the
+    file: the CLI, a study's members); the options are :func:`run`'s."""
+    check_output_path(output)
+    with limited_blas():
+        return _run_to_file(case, Path(output), restart, overwrite, progress)
+
+
 def _run_to_file(case, path, restart, overwrite, progress):
     started = clock.perf_counter()
     if restart and case.mode == "pressure":

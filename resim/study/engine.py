@@ -65,7 +65,7 @@ def _run_case(scene_path, output_path):
     """(RunSummary, whether a file was continued) of one member's run."""
     from ..io.netcdf import describe
     from ..scene.reader import load_case
-    from ..simulator.run import RestartError, run
+    from ..simulator.run import RestartError, run_to_file
 
     case = load_case(scene_path)
     if Path(output_path).is_file():
@@ -75,12 +75,10 @@ def _run_case(scene_path, output_path):
             unfinished = False
         if unfinished:
             try:
-                _, summary = run(case, output_path, restart=True, return_summary=True)
-                return summary, True
+                return run_to_file(case, output_path, restart=True), True
             except RestartError:
                 pass
-    _, summary = run(case, output_path, overwrite=True, return_summary=True)
-    return summary, False
+    return run_to_file(case, output_path, overwrite=True), False
 
 
 def run_members(members, root, *, client=None, scheduler=None, retries=1, progress=True,

@@ -61,9 +61,11 @@ def ensemble_curves(study, variable):
     for member in study.members:
         if not is_finished(member.directory(study.root), member.output_path(study.root)):
             continue
-        with read_run(member.output_path(study.root), lazy=True) as data:
-            curves.append(_series(data, variable))
-            ends.append(float(data["pvi"].values[-1]))
+        data = read_run(member.output_path(study.root), lazy=False,
+                        names=("time", "pvi", variable, "well", "step_time", "step_pvi",
+                               "well_step_water_rate", "well_step_oil_rate"))
+        curves.append(_series(data, variable))
+        ends.append(float(data["pvi"].values[-1]))
     axis = np.linspace(0.0, max(ends), PVI_POINTS)
     values = np.array([np.where(axis <= pvi[-1] * (1 + END_TOLERANCE),
                                 np.interp(axis, pvi, series), np.nan)

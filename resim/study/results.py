@@ -27,6 +27,12 @@ BAR = 1e5
 """[Pa]"""
 BREAKTHROUGH_CUT = 0.01
 """Field water cut taken as breakthrough."""
+INDICATOR_VARIABLES = ("time", "pvi", "recovery_factor", "field_water_cut", "cumulative_oil",
+                       "cumulative_water_injected", "well_cumulative_water", "well_bhp",
+                       "well_control", "well", "step_time", "step_pvi", "well_step_water_rate",
+                       "well_step_oil_rate", "well_step_bhp", "well_step_control",
+                       "well_step_water_cut")
+"""What :func:`member_indicators` reads of a run file (no per-particle map)."""
 
 
 def member_dataset(members, root, lazy=True):
@@ -71,16 +77,13 @@ def indicators(members, root, at_pvi=(), cut=BREAKTHROUGH_CUT):
 
     from .status import is_finished
 
-    rows = []
-    for member in members:
-        if not is_finished(member.directory(root), member.output_path(root)):
-            continue
-        rows.append({**_parameter_columns(member),
-                     **member_indicators(member.output_path(root), member.case, at_pvi, cut)})
-    if not rows:
+    finished = [m for m in members if is_finished(m.directory(root), m.output_path(root))]
+    if not finished:
         raise ValueError(f"study {root}: no member has finished yet; run or resume it first")
-    names = [m.name for m in members if is_finished(m.directory(root), m.output_path(root))]
-    return pd.DataFrame(rows, index=pd.Index(names, name="member"))
+    rows = [{**_parameter_columns(member),
+             **member_indicators(member.output_path(root), member.case, at_pvi, cut)}
+            for member in finished]
+    return pd.DataFrame(rows, index=pd.Index([m.name for m in finished], name="member"))
 
 
 def _parameter_columns(member):
@@ -94,9 +97,7 @@ def _column(path, unit):
 
 def member_indicators(path, case, at_pvi=(), cut=BREAKTHROUGH_CUT):
     """{indicator: value} of one run file (see the module docstring)."""
-    with read_run(path, lazy=True) as dataset:
-        data = dataset.drop_vars([name for name, variable in dataset.variables.items()
-                                  if "particle" in variable.dims]).load()
+    data = read_run(path, lazy=False, names=INDICATOR_VARIABLES)
     time, pvi = data["time"].values, data["pvi"].values
     recovery, cut_series = data["recovery_factor"].values, data["field_water_cut"].values
     row = dict(zip(("breakthrough_pvi", "breakthrough_day"), breakthrough(data, cut)))

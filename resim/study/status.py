@@ -61,12 +61,14 @@ def is_finished(directory, output):
     """True when the member is done and its run file is a complete run."""
     if read_status(directory).get("status") != DONE or not Path(output).is_file():
         return False
-    from ..io.netcdf import describe
+    import h5py
 
-    try:
-        return describe(output).status == "complete"
+    try:                # the run file's own word (h5py: h5netcdf's open costs 30 ms here)
+        with h5py.File(output, "r") as f:
+            status = f.attrs.get("run_status")
     except Exception:   # a damaged or foreign file: not finished, the member runs again
         return False
+    return (status.decode() if isinstance(status, bytes) else status) == "complete"
 
 
 def status_table(members, root):
