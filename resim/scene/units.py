@@ -32,10 +32,30 @@ import re
 from numbers import Real
 
 import numpy as np
-import pint
 
 
 from ..constants import STANDARD_ATMOSPHERE
+
+
+def _import_pint():
+    """pint, imported with dask hidden unless the host has imported dask already: pint
+    imports dask whenever it is installed (for quantities of dask arrays, which resim never
+    makes), and that cost every run 67 MB and 0.1 s (dask is installed for studies). The
+    host's ``sys.modules`` is left as it was."""
+    import sys
+
+    if "dask" in sys.modules or "pint" in sys.modules:
+        import pint
+        return pint
+    sys.modules["dask"] = None           # "import dask" raises ImportError meanwhile
+    try:
+        import pint
+    finally:
+        del sys.modules["dask"]
+    return pint
+
+
+pint = _import_pint()
 
 
 def _reservoir_spellings(text):
