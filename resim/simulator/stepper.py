@@ -59,11 +59,33 @@ class Timers:
     well_steps: object = None
 
 
+def _release_freed_memory():
+    """Hand the memory the last update freed back to the system (glibc keeps freed blocks
+    and the peak crept up by them from update to update); nothing where libc has no
+    malloc_trim."""
+    if _MALLOC_TRIM is not None:
+        _MALLOC_TRIM(0)
+
+
+def _malloc_trim():
+    import ctypes
+    import ctypes.util
+
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
+    except (OSError, AttributeError):
+        return None
+
+
+_MALLOC_TRIM = _malloc_trim()
+
+
 def pressure_interval(setup, state, consistent=False):
     """Update the pressure at the state and return the next :class:`Interval`; writes the
     update's work counters, the controls it settled on and (when the pressure is not a
     time-dependent state) the pressure into ``state``."""
     start_state = state.copy()
+    _release_freed_memory()
     update = update_pressure(setup, state, consistent)
     interval = build_interval(setup, state, update)
     interval.start_state = start_state
