@@ -134,8 +134,8 @@ def _properties(grid, path, where):
     for name, default in OPTIONAL_PROPERTIES.items():
         if name not in found:
             found[name] = found[default] if default else np.ones_like(found["PORO"])
+    active = np.asarray(grid.get_actnum(asmasked=False).values) == 1
     for name, values in found.items():
-        active = np.asarray(grid.get_actnum(asmasked=False).values) == 1
         bad = active & ~np.isfinite(values)
         if bad.any() or np.any(values[active] < 0):
             i, j, k = (int(c) for c in np.argwhere(bad | (active & (values < 0)))[0])

@@ -22,6 +22,7 @@ import numpy as np
 import tomli_w
 
 from .. import __version__
+from ..effects import effect_class
 from ..fluids.relperm import CoreyRelPerm, TableRelPerm
 from .property_fields import (AnisotropicField, ConstantField, FileField, InclusionField,
                               LognormalField)
@@ -61,8 +62,6 @@ def case_to_scene(case):
     scene["numerics"] = _numerics_table(case.numerics)
     scene["initial"] = _initial_table(case.initial)
     for name, parameters in case.effects.items():
-        from ..effects import effect_class
-
         scene[effect_class(name).section()] = effect_table(effect_class(name), parameters)
     return scene
 

@@ -111,7 +111,6 @@ def _member(base_scene, index, name, assignment, anchor):
     try:
         for path, value in assignment.items():
             set_value(scene, path, value)
-        scene_path = anchor / f"{name}.toml"
         case = loads_case(tomli_w.dumps(scene), scene_path)
     except (ValueError, TypeError) as error:
         text = str(error).removeprefix(f"{scene_path}: ")
