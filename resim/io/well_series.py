@@ -102,18 +102,11 @@ class Breakthrough(NamedTuple):
     pvi: float
 
 
-def breakthrough(dataset, well=None, cut=0.01):
-    """The :class:`Breakthrough` (time [s], PVI) at which the water cut first exceeds ``cut``,
-    from the per-step series of a run's dataset (``resim.run``'s result or
-    ``open_results(path)``); None when it never does.
-
-    well: a well's name, or None for the producers together (their cuts weighted by their
-    liquid rates; outlet faces are not wells). The cuts are those at the steps' ends
-    (``step_time``, ``step_pvi``) and the crossing is linear between them; before the first
-    step the cut is taken as 0.
-    """
-    if not 0.0 <= cut < 1.0:
-        raise ValueError(f"breakthrough: cut must be in [0, 1); got {cut!r}")
+def step_water_cut(dataset, well=None):
+    """(time (S + 1,) [s], PVI (S + 1,), water cut (S + 1,)) at the start and at every
+    step's end of a run's per-step series: a well's cut, or with ``well=None`` the
+    producers' together (their cuts weighted by their liquid rates); 0 before the first
+    step. What :func:`breakthrough` reads and the study's water-cut bands draw."""
     if STEP_TIME not in dataset.variables:
         raise ValueError("breakthrough: the dataset has no per-step well series "
                          f"({STEP_TIME!r}); it was written before resim output version 4")
@@ -132,9 +125,24 @@ def breakthrough(dataset, well=None, cut=0.01):
         raise ValueError(f"breakthrough: no well {well!r}; the wells are {names}")
     times = np.asarray(dataset[STEP_TIME].values, dtype=float)
     kept = np.isfinite(times)
-    times = np.concatenate(([0.0], times[kept]))
-    cuts = np.concatenate(([0.0], cuts[kept]))
-    pvi = np.concatenate(([0.0], np.asarray(dataset["step_pvi"].values, dtype=float)[kept]))
+    return (np.concatenate(([0.0], times[kept])),
+            np.concatenate(([0.0], np.asarray(dataset["step_pvi"].values, dtype=float)[kept])),
+            np.concatenate(([0.0], cuts[kept])))
+
+
+def breakthrough(dataset, well=None, cut=0.01):
+    """The :class:`Breakthrough` (time [s], PVI) at which the water cut first exceeds ``cut``,
+    from the per-step series of a run's dataset (``resim.run``'s result or
+    ``open_results(path)``); None when it never does.
+
+    well: a well's name, or None for the producers together (their cuts weighted by their
+    liquid rates; outlet faces are not wells). The cuts are those at the steps' ends
+    (``step_time``, ``step_pvi``) and the crossing is linear between them; before the first
+    step the cut is taken as 0.
+    """
+    if not 0.0 <= cut < 1.0:
+        raise ValueError(f"breakthrough: cut must be in [0, 1); got {cut!r}")
+    times, pvi, cuts = step_water_cut(dataset, well)
     above = np.flatnonzero(cuts > cut)
     if above.size == 0:
         return None

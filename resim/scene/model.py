@@ -29,7 +29,7 @@ from ..meshless.generators import (DEFAULT_SMOOTHING_RATIO, inclusion_lattice, l
 from .memory import (MEMORY_BASE, MEMORY_PER_PARTICLE, MEMORY_SHARE, check_memory,  # noqa: F401
                      machine_memory, particle_count)
 from .grid_deck import check_representable, read_grid_deck
-from .point_cloud import check_own_points, point_cloud
+from .point_cloud import PointData, check_own_points, point_cloud
 from .units import unit_factor
 from .property_fields import (PERMEABILITY_TYPES, POROSITY_TYPES, ConstantField, InclusionField,
                               isotropic_tensors, read_field)
@@ -189,19 +189,18 @@ class ReservoirModel:
         if cloud.dimension != self.dimension:
             raise ValueError(f"the cloud is {cloud.dimension}D but the model is {self.dimension}D")
         lower, upper = self.geometry.lower, self.geometry.upper
-        own = points if points is not None else None
-        porosity = own.porosity if own is not None and own.porosity is not None else \
+        given = points if points is not None else PointData(cloud.points)
+        porosity = given.porosity if given.porosity is not None else \
             self.porosity.sample(cloud, lower, upper)
         _check_porosity(porosity)
-        permeability = own.permeability if own is not None and own.permeability is not None \
-            else self.permeability.sample(cloud, lower, upper)
+        permeability = given.permeability if given.permeability is not None else \
+            self.permeability.sample(cloud, lower, upper)
         if permeability.ndim == 1:
             permeability = isotropic_tensors(permeability, cloud.dimension)
         _check_positive_definite(permeability)
         _check_permeability_size(permeability)
         thickness = self.geometry.thickness if self.dimension == 2 else 1.0
-        return Rock(porosity, permeability, thickness,
-                    None if own is None else own.volumes)
+        return Rock(porosity, permeability, thickness, given.volumes)
 
 
 def load_model(path):

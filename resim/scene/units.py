@@ -181,8 +181,15 @@ def _parsed(text, dimension, si_unit, example, key):
 
 def _quantity(text, dimension, example, key):
     """The pint quantity of ``text``: one number and a unit expression (or none)."""
+    return parse_quantity(text, key, f"(expected a {dimension} as a number and a unit, e.g. "
+                                     f"'{example}')")
+
+
+def parse_quantity(text, key, expected="(expected a number and a unit, e.g. '3 cP')"):
+    """The pint quantity of ``text``, one number and a unit expression (or none), of any
+    dimension (``psig`` read as psi above the standard atmosphere); ValueError naming
+    ``key`` otherwise."""
     invalid = f"{key}: {text!r} is not a valid quantity"
-    expected = f"(expected a {dimension} as a number and a unit, e.g. '{example}')"
     match = QUANTITY.match(text)
     unit = match["unit"] if match else None
     if match is None or (unit and not UNIT_EXPRESSION.match(unit)):
@@ -204,4 +211,5 @@ def _check_bare_number(number, dimension, example, key):
                          f"plausible {dimension}; give the unit, e.g. '{example}'")
 
 
-__all__ = ["UNITS", "DIMENSIONS", "to_si", "to_si_array", "unit_factor", "dimension_name"]
+__all__ = ["UNITS", "DIMENSIONS", "to_si", "to_si_array", "unit_factor", "dimension_name",
+           "parse_quantity"]

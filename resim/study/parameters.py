@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from ..scene.units import UNITS
+from ..scene.units import QUANTITY, parse_quantity
 
 SEGMENT = re.compile(r"^(?P<key>[A-Za-z_][A-Za-z_0-9-]*)(?:\[(?P<index>\d+)\])?$")
 DISTRIBUTIONS = ("uniform", "loguniform", "triangular", "normal", "integer")
@@ -194,26 +194,17 @@ class Range:
 
 
 def _unit(value, path):
-    """The unit text of a quantity string as written (None for a plain number)."""
+    """The unit text of a quantity string as written (None for a plain number; psig, a
+    pressure above the atmosphere, as the absolute psia it is read as)."""
     if isinstance(value, str):
         _quantity(value, path)
-        from ..scene.units import QUANTITY
-
-        return QUANTITY.match(value)["unit"] or None
+        unit = QUANTITY.match(value)["unit"] or None
+        return "psia" if unit == "psig" else unit
     return None
 
 
 def _quantity(value, path):
-    from ..scene.units import QUANTITY, UNIT_EXPRESSION
-
-    match = QUANTITY.match(value)
-    if match is None or (match["unit"] and not UNIT_EXPRESSION.match(match["unit"])):
-        raise ValueError(f"study parameter {path!r}: {value!r} is not a number and a unit "
-                         "(e.g. '3 cP')")
-    try:
-        return UNITS.Quantity(float(match["number"]), match["unit"] or "")
-    except Exception as error:  # pint raises several unrelated types for bad units
-        raise ValueError(f"study parameter {path!r}: {value!r}: {error}") from None
+    return parse_quantity(value, f"study parameter {path!r}")
 
 
 def _magnitude(value, unit, path, what):

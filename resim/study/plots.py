@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.well_series import STEP_TIME, STEP_VARIABLES, step_water_cut
+
 PVI_POINTS = 401
 """Samples of the common PVI axis of the bands."""
 END_TOLERANCE = 1e-6
@@ -62,8 +64,7 @@ def ensemble_curves(study, variable):
         if not is_finished(member.directory(study.root), member.output_path(study.root)):
             continue
         data = read_run(member.output_path(study.root), lazy=False,
-                        names=("time", "pvi", variable, "well", "step_time", "step_pvi",
-                               "well_step_water_rate", "well_step_oil_rate"))
+                        names=("time", "pvi", variable, "well", *STEP_VARIABLES))
         curves.append(_series(data, variable))
         ends.append(float(data["pvi"].values[-1]))
     axis = np.linspace(0.0, max(ends), PVI_POINTS)
@@ -75,18 +76,12 @@ def ensemble_curves(study, variable):
 
 def _series(data, variable):
     """(pvi, values) of a report variable; the field water cut from the per-step well
-    series when the file has them (the producers' water over their liquid at every step),
-    far finer than the reports."""
-    if variable == "field_water_cut" and "step_pvi" in data.variables:
-        water = data["well_step_water_rate"].values
-        liquid = water + data["well_step_oil_rate"].values
-        producing = liquid > 0
-        produced = np.where(producing, liquid, 0.0).sum(axis=1)
-        cut = np.divide(np.where(producing, water, 0.0).sum(axis=1), produced,
-                        out=np.zeros_like(produced), where=produced > 0)
-        pvi = data["step_pvi"].values
-        keep = np.isfinite(pvi)
-        return np.concatenate(([0.0], pvi[keep])), np.concatenate(([0.0], cut[keep]))
+    series when the file has them (:func:`resim.io.well_series.step_water_cut`: the
+    producers' cuts weighted by their liquid at every step's end, what breakthrough is read
+    from), far finer than the reports."""
+    if variable == "field_water_cut" and STEP_TIME in data.variables:
+        _, pvi, cut = step_water_cut(data)
+        return pvi, cut
     return data["pvi"].values, data[variable].values
 
 

@@ -5,6 +5,7 @@ import pytest
 from scipy import stats
 
 from resim.study.design import assignments
+from resim.scene.units import to_si
 from resim.study.parameters import Levels, Range, get_value, set_value
 
 
@@ -51,6 +52,15 @@ def test_range_values_at_probabilities():
     assert [seeds.value_at(u) for u in (0.0, 0.0999, 0.1, 0.9999)] == [0, 0, 1, 9]
 
 
+def test_a_gauge_pressure_range_is_read_as_the_reader_reads_it():
+    gauge = Range("p", "1000 psig", "2000 psig")
+    low = float(gauge.value_at(0.0).split()[0])
+    assert gauge.value_at(0.0).endswith(" psia")
+    assert to_si(gauge.value_at(0.0), "pressure", "p") == pytest.approx(
+        to_si("1000 psig", "pressure", "p"), rel=1e-15)
+    assert low == pytest.approx(1000 + 14.6959488, rel=1e-9)
+
+
 @pytest.mark.parametrize("arguments, message", [
     (("p", "10 cP", "1 cP"), "low '10 cP' must be below high '1 cP'"),
     (("p", "1 cP", "3 m"), "not in a unit of the same dimension as low"),
@@ -58,7 +68,7 @@ def test_range_values_at_probabilities():
     (("p", 0.0, 1.0, "loguniform"), "needs low > 0"),
     (("p", 0.0, 1.0, "gamma"), "distribution 'gamma' is not valid"),
     (("p", 0.0, 1.0, "triangular"), "needs its 'mode'"),
-    (("p", "9**9**9 cP", "1 cP"), "is not a number and a unit"),
+    (("p", "9**9**9 cP", "1 cP"), "'9\\*\\*9\\*\\*9 cP' is not a valid quantity"),
 ])
 def test_bad_ranges_are_refused(arguments, message):
     with pytest.raises(ValueError, match=message):
