@@ -315,8 +315,13 @@ def test_kill_9_loses_nothing_written_and_the_restart_matches_the_continuous_run
 
 
 def test_a_second_writer_is_refused_and_the_first_run_is_intact(tmp_path):
-    # before: run A exited 0 with B's metadata and lost its records 0-900 days
-    path, output = long_scene(tmp_path), tmp_path / "shared.nc"
+    # before: run A exited 0 with B's metadata and lost its records 0-900 days. The first
+    # run is made far longer than the second one's start-up (120 x 120 particles) so that it
+    # still holds the lock when the second tries it, however loaded the machine; it is
+    # stopped by SIGTERM at the end.
+    path = scene(tmp_path, **{"report_every_pvi = 0.05": "report_every_pvi = 0.01",
+                              'spacing = "10 m"': 'spacing = "5 m"'})
+    output = tmp_path / "shared.nc"
     first = start_run(path, output)
     wait_for_records(output, 2, first)
     second = cli(path, "-o", output, "--overwrite", "--quiet")
