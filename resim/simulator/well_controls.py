@@ -19,14 +19,15 @@ both wells of a closed reservoir at their common BHP were otherwise shut by the 
 round-off, leaving nothing to hold the pressure."""
 
 
-def switch_controls(wells, controls, pressure, rates, bhp, shut_now):
-    """(new controls (W,), changed) after the rules; shut_now: indices of wells shut in this
-    update (updated in place)."""
+def switch_controls(wells, controls, seen, rates, bhp, shut_now):
+    """(new controls (W,), changed) after the rules; seen (W,) [Pa]: the reservoir pressure
+    each well sees (resim.simulator.wells.well_pressures); shut_now: indices of wells shut
+    in this update (updated in place)."""
     new_controls = controls.copy()
     for k, well in enumerate(wells):
         if k in shut_now:
             continue
-        new = next_control(well, controls[k], well.pressure(pressure), rates[k], bhp[k])
+        new = next_control(well, controls[k], seen[k], rates[k], bhp[k])
         if new == WellControl.SHUT:
             shut_now.add(k)
         new_controls[k] = new
