@@ -36,6 +36,8 @@ class Interval:
     oil_injection_rate: float = 0.0  # oil entering from outside [m^3/s] (a cross-flowing
                                      # producer, a pressure face taking fluid in)
     start_state: object = None   # the State the update was solved at (a restart's start)
+    well_flows: list = None      # per well its connection flows (C,) [m^3/s], summing to
+                                 # well_rates (resim.simulator.wells.connection_flows)
 
     def pressure_at(self, time):
         """(N,) [Pa] the pressure at ``time`` [s]: p_n + (t - t_n) dp/dt in a time-dependent
@@ -50,7 +52,7 @@ def build_interval(setup, state, update):
     result, rates, pressure_rate = update.result, update.rates, update.pressure_rate
     n = setup.cloud.n_particles
     fraction = setup.fractional_flow(state.saturation)
-    water_in, total_in, leaving = external_terms(setup.wells, rates, fraction, n)
+    water_in, total_in, leaving = external_terms(setup.wells, rates, fraction, n, update.flows)
     water_source, total_source = setup.face_inflow + water_in, setup.face_inflow + total_in
     net_outflow = total_source - leaving
     water_expansion = None
@@ -71,6 +73,7 @@ def build_interval(setup, state, update):
                         float(external[0].sum()), state.saturation.copy(), state.time,
                         update.correction)
     interval.oil_injection_rate = float((external[1] - external[0]).sum())
+    interval.well_flows = update.flows
     if pressure_rate is not None:
         interval.end_time = state.time + update.length
         interval.start_pressure = state.pressure.copy()

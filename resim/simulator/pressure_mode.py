@@ -18,6 +18,7 @@ class PressureReport:
     well_rates: np.ndarray
     well_bhp: np.ndarray
     balance_correction: float
+    well_flows: list = None                   # per well its connection flows (C,) [m^3/s]
     transport: object = None
     limiting_effect: str = StepLimit.REPORT
     oil_injection_rate: float = 0.0           # no transport: nothing enters the field's oil
@@ -37,8 +38,8 @@ def run_pressure_only(setup, state, on_report, stops=NEVER):
         _report(state, _pressure_report(update), on_report)
         return state
     at_wells = np.array([w.pressure(state.pressure) for w in setup.wells])
-    _report(state, PressureReport(state.pressure, np.zeros(len(setup.wells)), at_wells, 0.0),
-            on_report)
+    _report(state, PressureReport(state.pressure, np.zeros(len(setup.wells)), at_wells, 0.0,
+                                  [np.zeros(w.particles.size) for w in setup.wells]), on_report)
     end, every = setup.case.schedule.end, setup.case.schedule.report_every
     while state.time < end * (1 - 1e-12):
         update = _apply(state, update_pressure(setup, state))
@@ -70,4 +71,5 @@ def _report(state, report, on_report):
 
 def _pressure_report(update):
     result = update.result
-    return PressureReport(result.pressure, update.rates, result.well_bhp, update.correction)
+    return PressureReport(result.pressure, update.rates, result.well_bhp, update.correction,
+                          update.flows)

@@ -17,7 +17,7 @@ import numpy as np
 from ..pressure.linear_solvers import solve_linear
 from ..pressure.nonlinear import newton, picard
 from .well_controls import switch_controls
-from .wells import well_rates, well_terms
+from .wells import well_pressures, well_rates, well_terms
 
 MAX_CONTROL_ITERATIONS = 20
 NONLINEAR_TOLERANCE = 1e-10
@@ -48,6 +48,7 @@ class WellSolveResult:
     nonlinear_iterations: int = 0
     factor: np.ndarray | None = None
     change: np.ndarray | None = None
+    heads: list | None = None      # the wells' connection heads (resim.simulator.wells.wellbore_heads)
 
     @property
     def matrix(self):
@@ -59,9 +60,9 @@ class WellPressureProblem:
     :mod:`resim.pressure.nonlinear` (``linear_system(x)``, x the reduced unknowns; x None or no
     ``factor``: the mobility at the reference pressure)."""
 
-    def __init__(self, terms, wells, controls, bulk_volumes, source):
+    def __init__(self, terms, wells, controls, bulk_volumes, source, heads=None):
         self.terms, self.system = terms, terms.system
-        self.wells, self.controls = wells, controls
+        self.wells, self.controls, self.heads = wells, controls, heads
         self.bulk_volumes, self.source = bulk_volumes, source
         self.factor = None
         self._base = None
@@ -82,7 +83,7 @@ class WellPressureProblem:
         assembled, factor = self.assembled(unknowns)
         mobility = self.terms.total_mobility_at(factor)
         well_source, diagonal, block = well_terms(self.wells, self.controls, mobility,
-                                                  self.bulk_volumes, factor)
+                                                  self.bulk_volumes, factor, self.heads)
         if self.terms.accumulation is not None:
             diagonal = diagonal + self.terms.accumulation
         return self.system.reduced_from(
@@ -99,7 +100,7 @@ class WellPressureProblem:
         assembled, _ = self.assembled(None)
         mobility = self.terms.total_mobility_at(None)
         well_source, diagonal, block = well_terms(self.wells, self.controls, mobility,
-                                                  self.bulk_volumes)
+                                                  self.bulk_volumes, None, self.heads)
         plain, plain_rhs = self.system.reduced_from(
             assembled.with_diagonal(self.system, diagonal),
             self.source + (assembled.source - self.terms.accumulation_source) + well_source,
@@ -112,7 +113,7 @@ class WellPressureProblem:
         return plain_rhs - plain @ (start - level) - wells_on_level[self.system.free] * level
 
 
-def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effects):
+def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effects, heads=None):
     """Solve the pressure equation with well controls; returns a :class:`WellSolveResult`.
 
     terms: :class:`resim.simulator.pressure_equation.PressureTerms` of this update;
@@ -120,13 +121,14 @@ def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effec
     [m^3]; source (N,) other sources per unit volume [1/s]; solver: a solver name or a
     :class:`resim.pressure.linear_solvers.ReusedPreconditioner`; effects: the run's
     :class:`resim.effects.ActiveEffects` (its mobility factor makes the equation nonlinear:
-    solved by Newton or Picard from the solution at the reference mobility).
+    solved by Newton or Picard from the solution at the reference mobility); heads: the
+    wells' connection heads (:func:`resim.simulator.wells.wellbore_heads`) or None.
     """
     controls = np.array(controls, copy=True)
     method = effects.nonlinear_method
     solves = iterations = nonlinear = 0
     shut_now = set()
-    problem = WellPressureProblem(terms, wells, controls, bulk_volumes, source)
+    problem = WellPressureProblem(terms, wells, controls, bulk_volumes, source, heads)
     for _ in range(MAX_CONTROL_ITERATIONS):
         problem.controls = controls
         unknowns, info, departure = _solve_linearised(solver, terms, problem)
@@ -142,16 +144,17 @@ def solve_with_wells(terms, wells, controls, bulk_volumes, source, solver, effec
         assembled, factor = problem.assembled(unknowns)
         problem.factor = None
         pressure = terms.system.expand(unknowns)
-        rates, bhp = well_rates(wells, controls, pressure, terms.total_mobility_at(factor),
-                                factor)
-        controls, changed = switch_controls(wells, controls, pressure, rates, bhp, shut_now)
+        mobility = terms.total_mobility_at(factor)
+        rates, bhp = well_rates(wells, controls, pressure, mobility, factor, heads)
+        seen = well_pressures(wells, pressure, mobility, factor, heads)
+        controls, changed = switch_controls(wells, controls, seen, rates, bhp, shut_now)
         if not changed:
             change = None
             if departure is not None:
                 change = np.zeros(pressure.size)
                 change[terms.system.free] = departure
             return WellSolveResult(pressure, assembled, controls, rates, bhp, solves, iterations,
-                                   nonlinear, factor, change)
+                                   nonlinear, factor, change, heads)
     raise RuntimeError(f"well controls did not settle in {MAX_CONTROL_ITERATIONS} solves: "
                        + ", ".join(f"{w.name}={int(c)}" for w, c in zip(wells, controls)))
 

@@ -27,7 +27,7 @@ from .errors import IllPosedError, NonPhysicalError
 from .pressure_equation import PressureTerms
 from .pressure_solve import solve_with_wells
 from .schedule import pressure_step_length
-from .wells import WellControl, well_rates
+from .wells import WellControl, connection_flows, wellbore_heads, well_rates
 
 MAX_UPWIND_SOLVES = 4
 """Phase form, first pressure update (no previous pressure): solves until the upwind
@@ -56,6 +56,7 @@ class PressureUpdate:
     nonlinear_iterations: int
     length: float | None = None
     pressure_rate: np.ndarray | None = None
+    flows: list | None = None      # per well its connection flows (C,) [m^3/s] summing to rates
 
     @property
     def controls(self):
@@ -72,9 +73,17 @@ def update_pressure(setup, state, consistent=False):
     consistent: in phase form, iterate the upwind directions until the solution agrees
     with them (always at the first update); otherwise they are those of the last solution.
     A pressure that is not positive somewhere stops the run (:class:`NonPhysicalError`).
+    The update's connection flows (:func:`resim.simulator.wells.connection_flows`) sum to
+    its balanced rates.
     """
     update = _update_pressure(setup, state, consistent)
     _check_positive(setup, update.result.pressure, state.time)
+    result = update.result
+    mobility = setup.mobility.total(state.saturation)
+    if result.factor is not None:
+        mobility = mobility * result.factor
+    update.flows = connection_flows(setup.wells, update.controls, update.rates, result.well_bhp,
+                                    result.pressure, mobility, result.factor, result.heads)
     return update
 
 
@@ -97,12 +106,13 @@ def _update_pressure(setup, state, consistent):
     length = pressure_step_length(setup, state.time) if effects.time_dependent else None
     source = np.zeros(setup.cloud.n_particles)
     directions, controls = state.pressure, state.controls
+    heads = well_heads(setup, lam_w, lam_o)
     solves = nonlinear = 0
     for _ in range(MAX_UPWIND_SOLVES):
         terms = PressureTerms(setup.system, setup.permeability, effects, state.saturation,
                               lam_w, lam_o, state.pressure, length, previous_pressure=directions)
         result = solve_with_wells(terms, setup.wells, controls, setup.bulk_volume, source,
-                                  setup.pressure_solver, effects)
+                                  setup.pressure_solver, effects, heads)
         if not np.all(np.isfinite(result.pressure)):
             raise FloatingPointError("the pressure solution is not finite")
         solves += result.solves
@@ -122,6 +132,15 @@ def _update_pressure(setup, state, consistent):
     rates, correction = _balanced_rates(setup, result.well_rates, result.controls,
                                         _rate_floor(setup, terms, result))
     return PressureUpdate(result, rates, correction, solves, nonlinear)
+
+
+def well_heads(setup, lam_w, lam_o):
+    """The wells' connection heads (:func:`resim.simulator.wells.wellbore_heads`) at the
+    phase mobilities (N,), or None without gravity (no code runs for them then)."""
+    gravity = next((e for e in setup.effects.effects if e.name == "gravity"), None)
+    if gravity is None or not any(w.potential_offsets is not None for w in setup.wells):
+        return None
+    return wellbore_heads(setup.wells, lam_w, lam_o, gravity.water_density, gravity.oil_density)
 
 
 CONTROL_NAMES = {WellControl.RATE: "rate", WellControl.BHP: "bhp", WellControl.SHUT: "shut"}
@@ -187,7 +206,7 @@ def _shift_level(setup, terms, result, old_pressure):
     result.pressure = result.pressure + shift
     result.change = change + shift
     result.well_rates, result.well_bhp = well_rates(setup.wells, result.controls, result.pressure,
-                                                    mobility, result.factor)
+                                                    mobility, result.factor, result.heads)
     scale = max(float(np.abs(result.well_rates).sum() + np.abs(setup.face_inflow).sum()),
                 float(np.abs(capacity * change).sum()), 1e-300)
     return float(abs(imbalance) / scale)
@@ -217,7 +236,7 @@ def _conserve_volume(setup, terms, result, old_pressure, length):
     imbalance = inflow - capacity @ change
     result.pressure = result.pressure + imbalance / (capacity @ weight + bhp_response) * weight
     result.well_rates, result.well_bhp = well_rates(setup.wells, result.controls, result.pressure,
-                                                    mobility, result.factor)
+                                                    mobility, result.factor, result.heads)
     scale = max(abs(inflow), float(np.abs(capacity * change).sum()), 1e-300)
     return (result.pressure - old_pressure) / length, float(abs(imbalance) / scale)
 

@@ -13,7 +13,8 @@ from ..effects import STEP_LIMIT_CODES
 from ..io.well_series import STEP_TIME, empty_rows
 from .schedule import pvi
 from .state import initial_state
-from .wells import external_terms, phase_rates, well_rates
+from .pressure_update import well_heads
+from .wells import connection_flows, external_terms, phase_rates, well_rates
 
 CONSERVATION = {
     True: "flux form: every particle's balance is a sum of face fluxes F_IJ = -F_JI, the well "
@@ -44,15 +45,16 @@ def record(setup, state, interval):
     pressure-only report, whose ``transport`` is None).
     """
     fraction = setup.fractional_flow(state.saturation)
-    rates, bhp = interval.well_rates, interval.well_bhp
+    rates, bhp, flows = interval.well_rates, interval.well_bhp, interval.well_flows
     if setup.effects.time_dependent and interval.transport is not None:
-        rates, bhp = wells_at_record_time(setup, state)
-    water_rate, oil_rate = phase_rates(setup.wells, rates, fraction)
+        rates, bhp, flows = wells_at_record_time(setup, state)
+    water_rate, oil_rate = phase_rates(setup.wells, rates, fraction, flows)
     liquid = water_rate + oil_rate
     cut = np.divide(water_rate, liquid, out=np.zeros_like(liquid),
                     where=(liquid > 0) & (water_rate >= 0))
     outflow = interval.transport.external_outflow if interval.transport is not None else \
-        external_terms(setup.wells, interval.well_rates, fraction, setup.cloud.n_particles)[2]
+        external_terms(setup.wells, interval.well_rates, fraction, setup.cloud.n_particles,
+                       interval.well_flows)[2]
     field_water = float(outflow @ fraction)
     field_oil = float(outflow @ (1.0 - fraction)) - interval.oil_injection_rate
     balance = water_balance(setup, state)
@@ -195,13 +197,18 @@ def interval_state_from_record(setup, values, count):
 
 
 def wells_at_record_time(setup, state):
-    """(rates (W,), BHP (W,)) at the state's pressure: a time-dependent interval's own values
-    belong to the end of its backward-Euler step, one step after the report."""
-    mobility = setup.mobility.total(state.saturation)
+    """(rates (W,), BHP (W,), connection flows) at the state's pressure: a time-dependent
+    interval's own values belong to the end of its backward-Euler step, one step after the
+    report."""
+    lam_w, lam_o = setup.mobility.phases(state.saturation)
+    mobility = lam_w + lam_o
     factor = setup.effects.mobility_factor(state.pressure)
     if factor is not None:
         mobility = mobility * factor
-    return well_rates(setup.wells, state.controls, state.pressure, mobility, factor)
+    heads = well_heads(setup, lam_w, lam_o)
+    rates, bhp = well_rates(setup.wells, state.controls, state.pressure, mobility, factor, heads)
+    return rates, bhp, connection_flows(setup.wells, state.controls, rates, bhp, state.pressure,
+                                        mobility, factor, heads)
 
 
 def state_from_record(setup, time, values, count):

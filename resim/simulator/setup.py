@@ -10,6 +10,7 @@ preconditioners, which are caches.
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..effects import build_effects
 from ..effects.base import EffectContext
@@ -92,13 +93,14 @@ def build_setup(case):
     dirichlet, flux, inflow = face_conditions(case.boundary, cloud, thickness, scheme)
     system = PressureSystem(cloud, scheme, dirichlet, flux)
     bulk = rock.bulk_volumes(system.volumes)
-    injected = float(mobility.water(np.array([mobility.highest]))[0])
-    wells = tuple(replace(well, injected_mobility=injected) if well.is_injector else well
-                  for well in place_wells(case.wells, cloud, rock.permeability, thickness,
-                                          system.scheme.name))
     initial = case.initial.saturation_at(cloud.points, case.relperm)
     context = EffectContext(cloud, rock.porosity, rock.permeability, case.relperm, mobility)
     effects = build_effects(case.effects, context, case.mode)
+    injected = float(mobility.water(np.array([mobility.highest]))[0])
+    gravity = next((e.vector for e in effects.effects if e.name == "gravity"), None)
+    wells = tuple(replace(well, injected_mobility=injected) if well.is_injector else well
+                  for well in place_wells(case.wells, cloud, rock.permeability, thickness,
+                                          system.scheme.name, case.model, gravity))
     pairs = None
     if effects.phase_form and case.mode != "pressure":
         pairs = pair_list(system, rock.permeability, thickness)
@@ -136,7 +138,11 @@ def well_sensitivity(wells, cloud, bulk_volume):
         return None
     weights = np.empty((len(wells), cloud.n_particles))
     for row, well in zip(weights, wells):      # one (N,) row at a time: no (W, N, d) temporary
-        distance = np.linalg.norm(cloud.points - np.asarray(well.spec.position, float), axis=1)
+        if well.by_drawdown:                   # a 3D well: the distance to its connections
+            distance = cKDTree(cloud.points[well.particles]).query(cloud.points)[0]
+        else:
+            distance = np.linalg.norm(cloud.points - np.asarray(well.spec.position, float),
+                                      axis=1)
         row[:] = bulk_volume / np.maximum(distance, cloud.spacing) ** 2
         row /= row.sum()
     return weights

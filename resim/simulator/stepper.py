@@ -388,7 +388,7 @@ def _accumulate(setup, state, interval, step, dt):
                                 interval.oil_injection_rate)
     if transport.expansion is not None:
         state.water_released -= dt * float(transport.expansion @ step.expansion_saturation)
-    water, oil = phase_rates(setup.wells, interval.well_rates, fraction)
+    water, oil = phase_rates(setup.wells, interval.well_rates, fraction, interval.well_flows)
     state.well_cumulative_water += water * dt
     state.well_cumulative_oil += oil * dt
     return water, oil

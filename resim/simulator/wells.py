@@ -4,7 +4,22 @@ Sign convention: a well rate ``q`` [m^3/s] is positive when fluid enters the
 reservoir (injection) and negative for production; the output reports rates positive
 for production (:mod:`resim.simulator.records`).
 
-A well is connected to the particle nearest to its position (the particle whose cloud cell
+**3D wells** are completed along a trajectory and connected to every particle it passes
+(:mod:`resim.simulator.well_connections`), connection c with its own index WI_c [m^3]. Its
+flow is ``q_c = WI_c lambda_c (p_bhp + H_c - p_c)``: lambda_c the total mobility of the
+particle (an injector's: that of the fluid it injects), H_c = rho_wb g.(x_c - x_datum) [Pa]
+the wellbore's hydrostatic head from the BHP datum (zero without gravity; rho_wb the water
+density for an injector, the mobility-weighted density of the fluid the producer's
+connections take, lagged at the pressure update: :func:`wellbore_heads`). A BHP well adds
+``WI_c lambda_c`` to the diagonal of each connection; a rate well's BHP is the extra unknown
+of a bordered system, eliminated: ``p_bhp = (q + sum_j T_j (p_j - H_j)) / T`` (T_j =
+WI_j lambda_j, T their sum), which couples its connections by the dense block
+``-T_c T_j / T`` (:func:`well_terms`). The rate thus splits between the connections by their
+mobility x index x drawdown. A connection that flows against the well's direction
+(cross-flow in the wellbore) is allowed: an injector's takes its particle's fluid, a
+producer's puts back the mixture its other connections produce.
+
+A 2D well is connected to the particle nearest to its position (the particle whose cloud cell
 contains it) with the well index of :mod:`resim.simulator.well_index`; a wellbore wider
 than that particle's equivalent radius is connected to the group of particles around it
 (:func:`resim.simulator.well_index.well_connection`): particles c with weights w_c (summing
@@ -27,6 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..constants import STANDARD_ATMOSPHERE
+from .well_connections import well_connections
 from .well_index import well_connection
 
 log = logging.getLogger("resim")
@@ -43,27 +59,58 @@ class WellControl(IntEnum):
 @dataclass(frozen=True, eq=False)
 class PlacedWell:
     """A well of the case (``spec``: :class:`resim.scene.case.Well`) with its connection:
-    particles (G,) (the nearest first), weights (G,) summing to one, index J [m^3]."""
+    particles (G,) (the nearest first), weights (G,) summing to one, index J [m^3].
+
+    A 3D well (``connection_indices`` not None) splits its rate by drawdown: particles (C,)
+    its connections in trajectory order, connection_indices (C,) WI_c [m^3], weights their
+    shares WI_c / J, index J = sum WI_c, potential_offsets (C,) g.(x_c - x_datum) [m^2/s^2]
+    (None without gravity); see the module doc."""
 
     spec: object
     particles: np.ndarray
     weights: np.ndarray
     index: float
     injected_mobility: float | None = None   # [1/(Pa s)] an injector's fluid (water at 1 - S_or)
+    connection_indices: np.ndarray | None = None
+    potential_offsets: np.ndarray | None = None
 
     @property
     def particle(self):
         """The particle nearest to the well."""
         return int(self.particles[0])
 
-    def pressure(self, pressure):
-        """The group pressure p_G = sum w_c p_c [Pa] of a pressure (N,)."""
-        return float(self.weights @ pressure[self.particles])
+    @property
+    def by_drawdown(self):
+        """True for a 3D well whose connections share the rate by drawdown."""
+        return self.connection_indices is not None
+
+    def pressure(self, pressure, heads=None, total_mobility=None, factor=None):
+        """[Pa] the reservoir pressure the well sees at a pressure (N,): the group pressure
+        p_G = sum w_c p_c; a 3D well's is referred to its datum and weighted by the
+        connections' transmissibilities, sum T_c (p_c - H_c) / T (heads (C,) [Pa] or None;
+        total_mobility (N,) None: the indices' shares)."""
+        if not self.by_drawdown:
+            return float(self.weights @ pressure[self.particles])
+        shares = self.weights if total_mobility is None else \
+            self.transmissibilities(total_mobility, factor)
+        referred = pressure[self.particles] if heads is None else pressure[self.particles] - heads
+        return float(shares @ referred / shares.sum())
+
+    def transmissibilities(self, total_mobility, factor=None):
+        """(C,) T_c = WI_c lambda_c [m^3/(Pa s)] of a 3D well's connections (an injector's
+        lambda_c: the injected fluid's, times the mobility factor there)."""
+        if self.injected_mobility is None:
+            return self.connection_indices * total_mobility[self.particles]
+        scale = 1.0 if factor is None else factor[self.particles]
+        return self.connection_indices * self.injected_mobility * scale
 
     def productivity(self, total_mobility, factor=None):
         """J lambda_G [m^3/(Pa s)] at a total mobility (N,) (times the mobility factor (N,)
         of k(p), mu(p) if any): an injector's connection carries the mobility of the fluid it
-        injects, ``injected_mobility`` (times the factor there), the standard convention."""
+        injects, ``injected_mobility`` (times the factor there), the standard convention.
+        A 3D well's: sum T_c."""
+        if self.by_drawdown:
+            return float(self.transmissibilities(total_mobility, factor).sum())
         if self.injected_mobility is None:
             return self.index * float(self.weights @ total_mobility[self.particles])
         scale = 1.0 if factor is None else float(self.weights @ factor[self.particles])
@@ -105,14 +152,20 @@ class PlacedWell:
         return self.spec.allow_crossflow
 
 
-def place_wells(specs, cloud, permeability, thickness, scheme):
+def place_wells(specs, cloud, permeability, thickness, scheme, model=None, gravity=None):
     """Immutable :class:`PlacedWell` s of the case's wells.
 
     specs: :class:`resim.scene.case.Well` s; permeability (N, d, d) [m^2]; thickness H [m]
-    (2D); scheme: the pressure scheme's name (the well index is calibrated on it).
+    (2D); scheme: the pressure scheme's name (the well index is calibrated on it); model:
+    the case's model (3D: the completions' defaults); gravity: the gravity vector (d,)
+    [m/s^2] of an active gravity effect, else None.
     """
     wells = []
-    for spec in specs:
+    for k, spec in enumerate(specs):
+        if cloud.dimension == 3:
+            wells.append(_place_3d(spec, cloud, permeability, scheme, model, gravity,
+                                   f"wells[{k}] ({spec.name!r})"))
+            continue
         particle = nearest_particle(cloud, spec.position)
         connection = well_connection(cloud, spec.position, permeability[particle], thickness,
                                      spec.radius, spec.skin, scheme)
@@ -121,6 +174,47 @@ def place_wells(specs, cloud, permeability, thickness, scheme):
                                 float(connection.index)))
     warn_shared_particles(wells, cloud)
     return wells
+
+
+def _place_3d(spec, cloud, permeability, scheme, model, gravity, where):
+    """The :class:`PlacedWell` of a 3D well along its completion (module doc)."""
+    path = spec.completion(model)
+    found = well_connections(cloud, path, permeability, spec.radius, spec.skin, scheme, where)
+    offsets = None
+    if gravity is not None:
+        datum = np.array([path[0, 0], path[0, 1], spec.datum_elevation(model)])
+        offsets = (found.points - datum) @ np.asarray(gravity, dtype=float)
+    total = float(found.indices.sum())
+    return PlacedWell(spec, found.particles, found.indices / total, total,
+                      connection_indices=found.indices, potential_offsets=offsets)
+
+
+def wellbore_heads(wells, lam_w, lam_o, water_density=None, oil_density=None):
+    """Per well the heads H_c (C,) [Pa] of its connections, or None (a 2D well, or no
+    gravity): rho_wb g.(x_c - x_datum), rho_wb the water density for an injector, for a
+    producer the density of what its connections take, sum T_c rho_c / T with rho_c the
+    mobility-weighted density of particle c (lam_w, lam_o (N,) [1/(Pa s)]). None for all
+    wells without gravity (no densities given)."""
+    if water_density is None:
+        return None
+    heads = []
+    for well in wells:
+        if well.potential_offsets is None:
+            heads.append(None)
+            continue
+        if well.is_injector:
+            density = water_density
+        else:
+            i = well.particles
+            mixture = (lam_w[i] * water_density + lam_o[i] * oil_density) / (lam_w[i] + lam_o[i])
+            shares = well.connection_indices * (lam_w[i] + lam_o[i])
+            density = float(shares @ mixture / shares.sum())
+        heads.append(density * well.potential_offsets)
+    return heads
+
+
+def _head(heads, k):
+    return None if heads is None else heads[k]
 
 
 def warn_shared_particles(wells, cloud):
@@ -161,31 +255,50 @@ def nearest_particle(cloud, position):
     return int(np.argmin(np.linalg.norm(cloud.points - position, axis=1)))
 
 
-def well_terms(wells, controls, total_mobility, bulk_volumes, factor=None):
+def well_terms(wells, controls, total_mobility, bulk_volumes, factor=None, heads=None):
     """(source (N,) [1/s], diagonal (N,) [1/(Pa s)], block) of the wells in the pressure
     equation, per unit bulk volume: rate wells as sources, BHP wells as implicit terms
     (total_mobility (N,) includes the mobility factor (N,) or None, which an injector's
-    mobility takes).
-    block: the off-diagonal couplings w_c w_j J lambda_G / V_c (c != j) of BHP group wells,
-    an (N, N) CSR matrix, or None when every BHP well has one particle."""
+    mobility takes; heads: :func:`wellbore_heads`).
+    block: the off-diagonal couplings (N, N) CSR of BHP group wells (w_c w_j J lambda_G / V_c,
+    c != j) and of 3D rate wells (-T_c T_j / (T V_c)), or None when there are none."""
     n = total_mobility.size
     source = np.zeros(n)
     diagonal = np.zeros(n)
     rows, cols, values = [], [], []
-    for well, control in zip(wells, controls):
+
+    def couple(i, couplings):
+        off = ~np.eye(i.size, dtype=bool)
+        rows.append(np.repeat(i, i.size).reshape(i.size, i.size)[off])
+        cols.append(np.tile(i, i.size).reshape(i.size, i.size)[off])
+        values.append(couplings[off])
+
+    for k, (well, control) in enumerate(zip(wells, controls)):
         i, w = well.particles, well.weights
-        if control == WellControl.RATE:
+        if control == WellControl.SHUT:
+            continue
+        if well.by_drawdown:
+            t = well.transmissibilities(total_mobility, factor)
+            head = np.zeros(i.size) if heads is None or heads[k] is None else heads[k]
+            if control == WellControl.BHP:
+                np.add.at(diagonal, i, t / bulk_volumes[i])
+                np.add.at(source, i, t * (well.active_bhp + head) / bulk_volumes[i])
+                continue
+            total = t.sum()
+            share = t / total
+            np.add.at(diagonal, i, (t - t * share) / bulk_volumes[i])
+            np.add.at(source, i, (share * well.sign * well.rate + t * head
+                                  - share * float(t @ head)) / bulk_volumes[i])
+            if i.size > 1:
+                couple(i, -np.outer(t / bulk_volumes[i], share))
+        elif control == WellControl.RATE:
             np.add.at(source, i, well.sign * well.rate * w / bulk_volumes[i])
         elif control == WellControl.BHP:
             coefficient = well.productivity(total_mobility, factor) * w / bulk_volumes[i]
             np.add.at(diagonal, i, coefficient * w)
             np.add.at(source, i, coefficient * well.active_bhp)
             if i.size > 1:
-                couplings = np.outer(coefficient, w)
-                off = ~np.eye(i.size, dtype=bool)
-                rows.append(np.repeat(i, i.size).reshape(i.size, i.size)[off])
-                cols.append(np.tile(i, i.size).reshape(i.size, i.size)[off])
-                values.append(couplings[off])
+                couple(i, np.outer(coefficient, w))
     block = None
     if rows:
         block = sp.csr_matrix((np.concatenate(values),
@@ -193,13 +306,14 @@ def well_terms(wells, controls, total_mobility, bulk_volumes, factor=None):
     return source, diagonal, block
 
 
-def well_rates(wells, controls, pressure, total_mobility, factor=None):
+def well_rates(wells, controls, pressure, total_mobility, factor=None, heads=None):
     """Rates (W,) [m^3/s, + into the reservoir] and BHP (W,) [Pa] at the given pressure (N,)
-    (mobilities as :func:`well_terms`)."""
+    (mobilities and heads as :func:`well_terms`; a shut well's BHP is the pressure it sees)."""
     rates = np.zeros(len(wells))
     bhp = np.zeros(len(wells))
     for k, (well, control) in enumerate(zip(wells, controls)):
-        p = well.pressure(pressure)
+        head = _head(heads, k)
+        p = well.pressure(pressure, head, total_mobility, factor)
         productivity = well.productivity(total_mobility, factor)
         if control == WellControl.RATE:
             rates[k] = well.sign * well.rate
@@ -212,36 +326,106 @@ def well_rates(wells, controls, pressure, total_mobility, factor=None):
     return rates, bhp
 
 
-def phase_rates(wells, rates, fraction):
+def well_pressures(wells, pressure, total_mobility, factor=None, heads=None):
+    """(W,) [Pa] the reservoir pressure each well sees (:meth:`PlacedWell.pressure`)."""
+    return np.array([well.pressure(pressure, _head(heads, k), total_mobility, factor)
+                     for k, well in enumerate(wells)])
+
+
+def connection_flows(wells, controls, rates, bhp, pressure, total_mobility, factor=None,
+                     heads=None):
+    """Per well its connection flows (C,) [m^3/s, + into the reservoir] summing to its rate
+    (W,): w_c q of a 2D well; T_c (p_bhp + H_c - p_c) of an open 3D well, the rate's own
+    imbalance (a balanced or level-shifted rate: round-off) spread over the connections in
+    proportion to |flow|; zeros for a shut one."""
+    flows = []
+    for k, (well, control, rate) in enumerate(zip(wells, controls, rates)):
+        if not well.by_drawdown:
+            flows.append(rate * well.weights)
+            continue
+        if control == WellControl.SHUT:
+            flows.append(np.zeros(well.particles.size))
+            continue
+        drawdown = bhp[k] - pressure[well.particles]
+        head = _head(heads, k)
+        if head is not None:
+            drawdown = drawdown + head
+        flow = well.transmissibilities(total_mobility, factor) * drawdown
+        size = np.abs(flow)
+        if size.sum() > 0:
+            flow = flow + (rate - flow.sum()) * size / size.sum()
+        else:
+            flow = rate * well.weights
+        flows.append(flow)
+    return flows
+
+
+def phase_rates(wells, rates, fraction, flows=None):
     """(water (W,), oil (W,)) [m^3/s], positive for production, of well rates (W,) [+ into
     the reservoir] with the water fractional flow (N,) of the reservoir.
 
-    Each connection carries w_c q. A producing well takes the fluid of its particles (water
-    fraction f_c); an injector injects water; a producer that cross-flows into the
-    reservoir puts back its particles' fluid.
+    A 2D well's connection c carries w_c q: a producing well takes the fluid of its
+    particles (water fraction sum w_c f_c), an injector injects water, a producer that
+    cross-flows into the reservoir puts back its particles' fluid. A 3D well's connections
+    carry their ``flows`` (:func:`connection_flows`, required): a producing connection takes
+    its particle's fluid, an injector's injecting connection water, a producer's connection
+    that cross-flows puts back the mixture its producing connections take.
     """
     water = np.zeros(len(wells))
     oil = np.zeros(len(wells))
     for k, (well, rate) in enumerate(zip(wells, rates)):
+        if well.by_drawdown:
+            flow = _drawdown_flows(well, flows, k)
+            share = _connection_water_shares(well, flow, fraction)
+            water[k] = -float(flow @ share) + 0.0      # + 0.0: no negative zeros
+            oil[k] = -float(flow @ (1.0 - share)) + 0.0
+            continue
         share = 1.0 if (rate > 0 and well.is_injector) else \
             float(well.weights @ fraction[well.particles])
-        water[k] = -rate * share + 0.0      # + 0.0: no negative zeros
+        water[k] = -rate * share + 0.0
         oil[k] = -rate * (1.0 - share) + 0.0
     return water, oil
 
 
-def external_terms(wells, rates, fraction, n_particles):
+def external_terms(wells, rates, fraction, n_particles, flows=None):
     """(water entering (N,), total entering (N,), total leaving (N,)) [m^3/s] through the
-    wells' connections (w_c q each)."""
+    wells' connections (flows as :func:`phase_rates`)."""
     water_in = np.zeros(n_particles)
     total_in = np.zeros(n_particles)
     leaving = np.zeros(n_particles)
-    for well, rate in zip(wells, rates):
-        i, flows = well.particles, rate * well.weights
+    for k, (well, rate) in enumerate(zip(wells, rates)):
+        i = well.particles
+        if well.by_drawdown:
+            flow = _drawdown_flows(well, flows, k)
+            entering = np.maximum(flow, 0.0)
+            np.add.at(total_in, i, entering)
+            np.add.at(water_in, i, entering * _connection_water_shares(well, flow, fraction))
+            np.add.at(leaving, i, np.maximum(-flow, 0.0))
+            continue
+        flow = rate * well.weights
         if rate > 0:
             water_share = 1.0 if well.is_injector else fraction[i]
-            np.add.at(total_in, i, flows)
-            np.add.at(water_in, i, flows * water_share)
+            np.add.at(total_in, i, flow)
+            np.add.at(water_in, i, flow * water_share)
         else:
-            np.add.at(leaving, i, -flows)
+            np.add.at(leaving, i, -flow)
     return water_in, total_in, leaving
+
+
+def _drawdown_flows(well, flows, k):
+    if flows is None:
+        raise ValueError(f"well {well.name!r} shares its rate between its connections by "
+                         "drawdown: its connection flows (connection_flows) are needed")
+    return flows[k]
+
+
+def _connection_water_shares(well, flow, fraction):
+    """(C,) the water fraction of each connection's flow of a 3D well (phase_rates doc)."""
+    own = fraction[well.particles]
+    producing = flow < 0
+    if well.is_injector:
+        return np.where(producing, own, 1.0)
+    if producing.any() and not producing.all():
+        mixed = float(flow[producing] @ own[producing] / flow[producing].sum())
+        return np.where(producing, own, mixed)
+    return own

@@ -1,0 +1,198 @@
+"""The connections of a 3D well: the particles its trajectory passes and their well indices.
+
+A 3D well is completed along a polyline (:meth:`resim.scene.sources.Well.completion`). The
+polyline is cut into pieces of at most :data:`PIECE_FRACTION` of the smallest particle width
+and every piece is given to the particle nearest to it in the cloud's metric (the particle
+whose cell it lies in); a connection is one particle with the lengths L_a [m] of the
+trajectory inside it projected on the three axes, and the mean point of those pieces (its
+depth gives the wellbore's hydrostatic head).
+
+The index of a connection [m^3] follows the projection rule of deviated wells (Holmes;
+Eclipse, MRST): WI = sqrt(WI_x^2 + WI_y^2 + WI_z^2), with for the axis a and the plane
+(b, c) perpendicular to it::
+
+    WI_a = 2 pi sqrt(det K_bc) L_a / (ln(r_e,a / r_w') + skin),
+
+K_bc the (b, c) block of the particle's permeability, r_w' the wellbore's equivalent circle in
+the isotropic coordinates of K_bc (:func:`resim.simulator.well_index.equivalent_wellbore`),
+and r_e,a the equivalent radius of the particle for flow in that plane, *measured* on the
+3D operator like Peaceman's 0.198 dx: a calibration lattice of the particle's cell shape
+(widths w_b, w_c, three layers along a), a line source through the middle column of all
+three layers, no flow along a, the exact radial solution prescribed outside a circle, and
+r_e is where the radial solution equals the source particles' pressure. On a lattice the
+conservative scheme's fluxes are the seven-point scheme's, so r_e = 0.1985 w for square
+cells and isotropic K and ~0.14 sqrt(w_b^2 + w_c^2) for rectangular ones (Peaceman 1983).
+Cell aspect ratios beyond :data:`MAX_CALIBRATED_ASPECT` (a horizontal well in a 50:1 layer)
+take the measured radius at that aspect scaled by Peaceman's sqrt(w_b^2 + w_c^2) law, which
+is exact in that limit for a two-point operator.
+
+Particle widths w (3,) are the cloud's per-axis spacing (``local_spacing * axis_scale``)
+scaled so that their product is the particle's volume (exact on lattices).
+"""
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..meshless.generators import tensor_lattice
+from ..pressure.solve import solve_pressure
+from .well_index import _anisotropy, equivalent_wellbore
+
+PIECE_FRACTION = 0.02
+"""Longest piece of a trajectory given to one particle, a fraction of the smallest width."""
+
+CALIBRATION_CELLS = 31
+"""Cells of the calibration lattice across its narrower side (odd: the source column sits at
+the middle)."""
+
+MAX_CALIBRATED_ASPECT = 8.0
+"""Largest cell aspect ratio w_c / w_b measured directly (see the module doc)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Connections:
+    """particles (C,); lengths (C, 3) [m] of the trajectory in each, projected on the axes;
+    points (C, 3) [m] the mean point of the trajectory in each; indices (C,) [m^3]."""
+
+    particles: np.ndarray
+    lengths: np.ndarray
+    points: np.ndarray
+    indices: np.ndarray
+
+
+def well_connections(cloud, path, permeability, radius, skin, scheme, where="well"):
+    """The :class:`Connections` of a well completed along ``path`` (P, 3) [m] in a 3D cloud
+    (permeability (N, 3, 3) [m^2], radius r_w [m], skin [1], scheme: the operator's name).
+    A point path (1, 3) is a vertical completion through the one particle there."""
+    particles, lengths, points = trajectory_pieces(cloud, path)
+    widths = particle_widths(cloud, particles)
+    indices = np.array([connection_index(permeability[p], length, width, radius, skin,
+                                         cloud.smoothing_ratio, scheme, f"{where}, particle {p}")
+                        for p, length, width in zip(particles, lengths, widths)])
+    return Connections(particles, lengths, points, indices)
+
+
+def trajectory_pieces(cloud, path):
+    """(particles (C,), projected lengths (C, 3) [m], mean points (C, 3) [m]) of a polyline
+    (P, 3), in the order the trajectory meets them."""
+    path = np.asarray(path, dtype=float)
+    tree = cKDTree(cloud.points / cloud.axis_scale)
+    if path.shape[0] == 1:
+        particle = int(tree.query(path[0] / cloud.axis_scale)[1])
+        width = particle_widths(cloud, np.array([particle]))[0]
+        return np.array([particle]), np.array([[0.0, 0.0, width[2]]]), path.copy()
+    piece = PIECE_FRACTION * float(np.min(cloud.local_spacing * cloud.axis_scale.min()))
+    starts, vectors = [], []
+    for a, b in zip(path[:-1], path[1:]):
+        count = max(1, math.ceil(np.linalg.norm(b - a) / piece))
+        fractions = np.arange(count + 1) / count
+        nodes = a + fractions[:, None] * (b - a)
+        starts.append(nodes[:-1])
+        vectors.append(np.diff(nodes, axis=0))
+    starts, vectors = np.concatenate(starts), np.concatenate(vectors)
+    middles = starts + 0.5 * vectors
+    owner = tree.query(middles / cloud.axis_scale)[1]
+    particles, first = np.unique(owner, return_index=True)
+    order = np.argsort(first, kind="stable")
+    particles = particles[order]
+    slot = np.empty(int(owner.max()) + 1, dtype=np.int64)
+    slot[particles] = np.arange(particles.size)
+    rows = slot[owner]
+    lengths = np.zeros((particles.size, 3))
+    np.add.at(lengths, rows, np.abs(vectors))
+    weight = np.linalg.norm(vectors, axis=1)
+    points = np.zeros((particles.size, 3))
+    np.add.at(points, rows, middles * weight[:, None])
+    points /= np.bincount(rows, weights=weight)[:, None]
+    return particles.astype(np.int64), lengths, points
+
+
+def particle_widths(cloud, particles):
+    """(C, 3) [m] the widths of the particles' cells: the cloud's per-axis spacing there,
+    scaled to the particle's volume."""
+    widths = cloud.local_spacing[particles, None] * cloud.axis_scale[None, :]
+    scale = (cloud.volumes[particles] / np.prod(widths, axis=1)) ** (1.0 / 3.0)
+    return widths * scale[:, None]
+
+
+def connection_index(permeability, lengths, widths, radius, skin, smoothing_ratio, scheme,
+                     where):
+    """WI [m^3] of one connection: permeability (3, 3) [m^2], projected lengths (3,) [m],
+    cell widths (3,) [m] (see the module doc). Raises ValueError naming ``where`` when the
+    wellbore is not smaller than the particle's equivalent radius."""
+    total = 0.0
+    for axis in range(3):
+        if lengths[axis] <= 0.0:
+            continue
+        b, c = [k for k in range(3) if k != axis]
+        plane = permeability[np.ix_([b, c], [b, c])]
+        wellbore = equivalent_wellbore(plane, radius)
+        equivalent = widths[b] * plane_equivalent_radius(plane, widths[c] / widths[b],
+                                                         smoothing_ratio, scheme)
+        denominator = math.log(equivalent / wellbore) + skin
+        if denominator <= 0:
+            raise ValueError(
+                f"{where}: ln(r_e / r_w') + skin = {denominator:.4g} must be positive (r_e = "
+                f"{equivalent:.4g} m, the equivalent radius of a particle of widths "
+                f"{np.round(widths, 4).tolist()} m across axis {'xyz'[axis]}; r_w' = "
+                f"{wellbore:.4g} m, the wellbore radius {radius:g} m in the isotropic "
+                f"coordinates of K, skin {skin:g}): the wellbore is as large as the particle; "
+                "use larger particles, a smaller radius or a less negative skin")
+        index = 2 * math.pi * math.sqrt(float(np.linalg.det(plane))) * lengths[axis] / denominator
+        total += index * index
+    return math.sqrt(total)
+
+
+def plane_equivalent_radius(plane, aspect, smoothing_ratio, scheme):
+    """r_e / w_b of a cell of widths (w_b, aspect w_b) with the permeability block plane
+    (2, 2) (only its anisotropy matters), measured (cached) and extended beyond
+    :data:`MAX_CALIBRATED_ASPECT` by Peaceman's law (module doc)."""
+    scaled = plane / math.sqrt(float(np.linalg.det(plane)))
+    ratio, angle = _anisotropy(scaled)
+    limited = min(max(aspect, 1.0 / MAX_CALIBRATED_ASPECT), MAX_CALIBRATED_ASPECT)
+    measured = unit_plane_radius(scheme, round(smoothing_ratio, 6), _rounded(limited),
+                                 round(ratio, 6), round(angle, 4))
+    if limited == aspect:
+        return measured
+    # Peaceman: r_e ~ sqrt(w_b^2 + w_c^2); in units of w_b, sqrt(1 + aspect^2)
+    return measured * math.sqrt(1.0 + aspect**2) / math.sqrt(1.0 + limited**2)
+
+
+def _rounded(value):
+    return float(f"{value:.4g}")
+
+
+@lru_cache(maxsize=64)
+def unit_plane_radius(scheme, smoothing_ratio, aspect, ratio, angle):
+    """r_e / w_b measured on a 3D calibration lattice (module doc): cells 1 x aspect x 1, the
+    normalised in-plane permeability of the given anisotropy ratio and angle [rad]."""
+    counts = [_odd(CALIBRATION_CELLS * max(1.0, 1.0 / aspect)),
+              _odd(CALIBRATION_CELLS * max(1.0, aspect))]
+    widths = [1.0, aspect]
+    edges = [w * (np.arange(n + 1) - n / 2) for w, n in zip(widths, counts)]
+    cloud = tensor_lattice([*edges, np.arange(4.0)], smoothing_ratio=smoothing_ratio)
+    rotation = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    plane = rotation @ np.diag([math.sqrt(ratio), 1 / math.sqrt(ratio)]) @ rotation.T
+    permeability = np.eye(3)
+    permeability[:2, :2] = plane
+    offsets = cloud.points[:, :2]
+    rho = np.sqrt(np.einsum("ka,ab,kb->k", offsets, np.linalg.inv(plane), offsets))
+    column = rho <= 1e-9 * min(widths)
+    half = np.array([counts[0] * widths[0], counts[1] * widths[1]]) / 2
+    near_edge = np.any(np.abs(offsets) >= half - 1.01 * np.array(widths), axis=1)
+    outer = 0.95 * rho[near_edge].min()
+    fixed = rho >= outer
+    exact = np.log(outer / np.maximum(rho, 1e-300)) / (2 * math.pi)
+    source = np.zeros(cloud.n_particles)
+    source[column] = 1.0 / cloud.volumes[column]       # unit rate per unit length of well
+    pressure = solve_pressure(cloud, permeability, dirichlet=(fixed, exact[fixed]),
+                              source=source, scheme=scheme)
+    return float(outer * math.exp(-2 * math.pi * pressure[column].mean()))
+
+
+def _odd(value):
+    n = math.ceil(value)
+    return n if n % 2 else n + 1
