@@ -21,6 +21,10 @@ type               field
 ``file``           a .npy array of cell values on a regular grid over the box
 ``samples``        scattered samples (x, y[, z], value) interpolated onto the
                    particles (:mod:`resim.scene.sampled_field`)
+``layers``         horizontal layers along the last axis (z in 3D), listed from
+                   the top down: ``thickness`` (L,) summing to the box height and
+                   ``values`` (L,); a permeability's ``kv_kh`` makes the tensor
+                   diag(k, k, kv_kh k) (vertical along the last axis)
 =================  ===========================================================
 """
 
@@ -116,6 +120,33 @@ class AnisotropicField:
         """(N, d, d) copies of the tensor."""
         return np.broadcast_to(self.tensor(cloud.dimension),
                                (cloud.n_particles, cloud.dimension, cloud.dimension)).copy()
+
+
+@dataclass(eq=False)
+class LayeredField:
+    """Layers along the last axis from the top of the box down: thicknesses (L,) [m]
+    summing to its height, values (L,) (SI); kv_kh: the vertical-to-horizontal ratio of a
+    permeability (None: isotropic)."""
+
+    thicknesses: np.ndarray
+    values: np.ndarray
+    kv_kh: float | None = None
+
+    def layer_of(self, cloud, upper):
+        """(N,) the layer index (0 at the top) of every particle (one on a boundary belongs to
+        the layer below it)."""
+        depth = upper[-1] - cloud.points[:, -1]
+        bottoms = np.cumsum(self.thicknesses)
+        return np.minimum(np.searchsorted(bottoms, depth, side="right"), self.values.size - 1)
+
+    def sample(self, cloud, lower, upper):
+        """(N,) values, or (N, d, d) tensors diag(k, .., kv_kh k) with kv_kh."""
+        values = self.values[self.layer_of(cloud, upper)]
+        if self.kv_kh is None:
+            return values
+        scale = np.ones(cloud.dimension)
+        scale[-1] = self.kv_kh
+        return values[:, None, None] * np.diag(scale)[None]
 
 
 @dataclass
@@ -223,8 +254,9 @@ def isotropic_tensors(values, dimension):
 
 # ---------------------------------------------------------------------------- reading from TOML
 
-POROSITY_TYPES = ("constant", "lognormal", "inclusion", "file", "samples")
-PERMEABILITY_TYPES = ("constant", "anisotropic", "lognormal", "inclusion", "file", "samples")
+POROSITY_TYPES = ("constant", "lognormal", "inclusion", "file", "samples", "layers")
+PERMEABILITY_TYPES = ("constant", "anisotropic", "lognormal", "inclusion", "file", "samples",
+                      "layers")
 DEFAULT_FILE_UNITS = {"permeability": "mD", "dimensionless": "dimensionless"}
 
 
@@ -242,7 +274,7 @@ def read_field(spec, where, dimension, types, lower, upper, base_dir):
     kind = read_choice(spec, "type", types, where)
     reader = {"constant": _read_constant, "anisotropic": _read_anisotropic,
               "lognormal": _read_lognormal, "inclusion": _read_inclusion, "file": _read_file,
-              "samples": _read_samples}[kind]
+              "samples": _read_samples, "layers": _read_layers}[kind]
     return reader(spec, where, dimension, np.asarray(lower, float), np.asarray(upper, float), base_dir)
 
 
@@ -313,6 +345,32 @@ def _read_file(spec, where, dimension, lower, upper, base_dir):
                      unit)
 
 
+def _read_layers(spec, where, dimension, lower, upper, base_dir):
+    allowed = {"type", "thickness", "values"} | ({"kv_kh"} if dimension == "permeability"
+                                                   else set())
+    check_keys(spec, where, allowed, required=("thickness", "values"))
+    thicknesses = read_quantities(spec, "thickness", "length", where)
+    values = read_quantities(spec, "values", dimension, where)
+    if thicknesses.size != values.size or thicknesses.size == 0:
+        raise ValueError(f"{key_name(where, 'values')}: give one value per layer: "
+                         f"{thicknesses.size} thicknesses and {values.size} values")
+    if not np.all(thicknesses > 0):
+        raise ValueError(f"{key_name(where, 'thickness')}: layer thicknesses must be positive, "
+                         f"got {thicknesses.tolist()} m")
+    height = float(upper[-1] - lower[-1])
+    if abs(thicknesses.sum() - height) > 1e-9 * height:
+        raise ValueError(f"{key_name(where, 'thickness')}: the layers add up to "
+                         f"{thicknesses.sum():g} m; they must fill the box height {height:g} m "
+                         "(listed from the top down)")
+    if not np.all(values > 0):
+        raise ValueError(f"{key_name(where, 'values')}: values must be positive, got "
+                         f"{values.tolist()}")
+    kv_kh = read_quantity(spec, "kv_kh", "dimensionless", where, default=None)
+    if kv_kh is not None:
+        check_range(kv_kh, key_name(where, "kv_kh"), 0.0, 1e3, lower_open=True)
+    return LayeredField(thicknesses, values, kv_kh)
+
+
 def _read_samples(spec, where, dimension, lower, upper, base_dir):
     from .sampled_field import INTERPOLATIONS as SAMPLE_INTERPOLATIONS
     from .sampled_field import read_sampled_field
@@ -369,6 +427,6 @@ def _multilinear(values, fractional, counts):
     return result
 
 
-__all__ = ["RegularGrid", "ConstantField", "AnisotropicField", "LognormalField",
+__all__ = ["RegularGrid", "ConstantField", "AnisotropicField", "LognormalField", "LayeredField",
            "InclusionField", "FileField", "gaussian_random_field", "isotropic_tensors",
            "read_field", "POROSITY_TYPES", "PERMEABILITY_TYPES"]

@@ -13,6 +13,8 @@ import os
 import tomllib
 from pathlib import Path
 
+import numpy as np
+
 from ..effects import effect_class, effect_taking
 from ..fluids.phases import Fluid, PhaseFluid
 from ..fluids.relperm import CoreyRelPerm, TableRelPerm
@@ -24,7 +26,7 @@ from .case import (FACES, TRANSPORTS, Case, FaceBoundary, FaceType, Initial, Ini
 from .effect_sections import SECTION_KEYS, read_effects
 from .model import LAYOUTS, Particles, load_model, read_model
 from .point_cloud import read_points_file
-from .units import unit_factor
+from .units import to_si_array, unit_factor
 from .toml_values import (check_keys, key_name, read_choice, read_flag, read_integer,
                           read_quantities, read_quantity, read_table, read_tables, read_text)
 
@@ -34,7 +36,7 @@ TOP_LEVEL_KEYS = {"model", "description", "mode", "effects", "relperm", "fluid",
                   "boundary", "schedule", "particles", "numerics", "initial", *SECTION_KEYS}
 REQUIRED_TOP_LEVEL_KEYS = ("model", "relperm", "fluid", "particles")
 WELL_KEYS = {"name", "position", "type", "rate", "bhp", "bhp_limit", "radius", "skin",
-             "allow_crossflow"}
+             "allow_crossflow", "top", "bottom", "trajectory", "datum"}
 
 
 def load_case(path):
@@ -153,10 +155,18 @@ def read_phase(table, where):
 
 def read_well(table, dimension, where):
     """:class:`~resim.scene.case.Well` of one [[wells]] entry."""
-    check_keys(table, where, WELL_KEYS, required=("name", "position", "type"))
+    check_keys(table, where, WELL_KEYS, required=("name", "type"))
+    if dimension == 2 or "trajectory" not in table:
+        check_keys(table, where, WELL_KEYS, required=("position",))
+    lengths = (2, 3) if dimension == 3 else (dimension,)
     return Well(
         name=read_text(table, "name", where),
-        position=read_quantities(table, "position", "length", where, lengths=(dimension,)),
+        position=read_quantities(table, "position", "length", where, lengths=lengths,
+                                 default=None),
+        top=read_quantity(table, "top", "length", where, default=None),
+        bottom=read_quantity(table, "bottom", "length", where, default=None),
+        trajectory=read_trajectory(table, where),
+        datum=read_quantity(table, "datum", "length", where, default=None),
         type=WellType(read_choice(table, "type", tuple(WellType), where)),
         rate=read_quantity(table, "rate", "rate", where, default=None),
         bhp=read_quantity(table, "bhp", "pressure", where, default=None),
@@ -165,6 +175,27 @@ def read_well(table, dimension, where):
         skin=read_quantity(table, "skin", "dimensionless", where, default=0.0),
         allow_crossflow=read_flag(table, "allow_crossflow", where, default=False),
     )
+
+
+def read_trajectory(table, where):
+    """(P, 3) [m] of a well's ``trajectory`` (a list of points, each a list of three
+    lengths), or None."""
+    points = table.get("trajectory")
+    if points is None:
+        return None
+    key = f"{where}.trajectory"
+    if isinstance(points, (str, bytes)) or not isinstance(points, list) or \
+            not all(isinstance(point, list) for point in points):
+        raise ValueError(f"{key}: expected a list of points, each [x, y, z] with units (e.g. "
+                         f"[['100 m', '100 m', '-10 m'], ['400 m', '100 m', '-10 m']]), got "
+                         f"{points!r}")
+    rows = []
+    for k, point in enumerate(points):
+        row = to_si_array(point, "length", f"{key}[{k}]")
+        if row.size != 3:
+            raise ValueError(f"{key}[{k}]: expected 3 coordinates (x, y, z), got {row.size}")
+        rows.append(row)
+    return np.array(rows).reshape(-1, 3)
 
 
 def read_face(table, dimension, where):

@@ -38,7 +38,17 @@ MAX_SKIN = 1e3
 
 @dataclass(eq=False)
 class Well:
-    """A well at ``position`` (d,) [m], anywhere in the box (not necessarily on a particle).
+    """A well at ``position`` [m], anywhere in the box (not necessarily on a particle).
+
+    2D: position (2,), a vertical well through the model's thickness. 3D: a trajectory,
+    completed over its whole length and connected to every particle it passes
+    (:meth:`completion`): ``position`` (x, y) with ``top`` and ``bottom`` (z [m] of the
+    completed interval, default the box's top and bottom), a vertical well; position
+    (x, y, z), a vertical completion through the particle there only; or ``trajectory``
+    (P, 3), a deviated or horizontal well along the polyline through those points (then no
+    position). ``datum`` [m]: the elevation z its BHP is referred to (3D; default the
+    completion's shallowest point), the wellbore's hydrostatic head taken along it when
+    gravity is on.
 
     type "injector" (water) or "producer"; controlled by ``rate`` (magnitude
     [m^3/s]) or ``bhp`` [Pa], one of them None; ``bhp_limit`` [Pa] caps the BHP
@@ -55,6 +65,10 @@ class Well:
     radius: float = DEFAULT_WELL_RADIUS
     skin: float = 0.0
     allow_crossflow: bool = False
+    top: float | None = None
+    bottom: float | None = None
+    trajectory: np.ndarray | None = None
+    datum: float | None = None
 
     @property
     def is_injector(self):
@@ -98,12 +112,82 @@ class Well:
             check_range(self.bhp_limit, f"{where}.bhp_limit", 0.0, lower_open=True)
         check_range(self.radius, f"{where}.radius", 0.0, MAX_WELL_RADIUS, lower_open=True)
         check_range(self.skin, f"{where}.skin", None, MAX_SKIN)
+        if model.dimension == 3:
+            self._validate_path(model, where)
+            return
+        for key in ("top", "bottom", "trajectory", "datum"):
+            if getattr(self, key) is not None:
+                raise ValueError(f"{where}.{key}: only a well of a 3D model has a {key} (a 2D "
+                                 "model's well is vertical through its thickness)")
         position = np.asarray(self.position, dtype=float)
         if position.shape != (model.dimension,):
             raise ValueError(f"{where}.position: expected {model.dimension} coordinates, got "
                              f"{position.tolist()}")
-        if not model.geometry.contains(position):
-            raise ValueError(f"{where}.position: {position.tolist()} m is outside the model box "
+        self._check_inside(position, model, f"{where}.position")
+
+    def completion(self, model):
+        """(P, 3) [m] the polyline a 3D well is completed along, from its first point (see the
+        class doc); P >= 2, except a point completion (position (x, y, z)): (1, 3)."""
+        if self.trajectory is not None:
+            return np.asarray(self.trajectory, dtype=float).reshape(-1, 3)
+        position = np.asarray(self.position, dtype=float)
+        if position.size == 3:
+            return position.reshape(1, 3)
+        top = float(model.geometry.upper[2]) if self.top is None else self.top
+        bottom = float(model.geometry.lower[2]) if self.bottom is None else self.bottom
+        return np.array([[position[0], position[1], top], [position[0], position[1], bottom]])
+
+    def datum_elevation(self, model):
+        """z [m] of the BHP datum of a 3D well: ``datum``, else its completion's top."""
+        return float(self.completion(model)[:, 2].max()) if self.datum is None else self.datum
+
+    def _validate_path(self, model, where):
+        lower, upper = model.geometry.lower, model.geometry.upper
+        if self.trajectory is not None:
+            if self.position is not None or self.top is not None or self.bottom is not None:
+                raise ValueError(f"{where}.trajectory: a well along a trajectory has no position, "
+                                 "top or bottom (give either position [+ top, bottom] or "
+                                 "trajectory)")
+            points = np.asarray(self.trajectory, dtype=float)
+            if points.ndim != 2 or points.shape[1] != 3 or points.shape[0] < 2:
+                raise ValueError(f"{where}.trajectory: expected a list of at least two points of "
+                                 f"3 coordinates [m], got shape {points.shape}")
+            if not np.all(np.isfinite(points)):
+                raise ValueError(f"{where}.trajectory: the points must be finite")
+            if np.any(np.linalg.norm(np.diff(points, axis=0), axis=1) == 0):
+                raise ValueError(f"{where}.trajectory: two consecutive points coincide")
+            for k, point in enumerate(points):
+                self._check_inside(point, model, f"{where}.trajectory[{k}]")
+        else:
+            if self.position is None:
+                raise ValueError(f"{where}: give a 'position' ((x, y) for a vertical well, "
+                                 "(x, y, z) for one completed particle) or a 'trajectory'")
+            position = np.asarray(self.position, dtype=float)
+            if position.size not in (2, 3):
+                raise ValueError(f"{where}.position: a 3D well's position is (x, y) (vertical, "
+                                 "with top and bottom) or (x, y, z) (one completed particle), got "
+                                 f"{position.tolist()}")
+            if position.size == 3 and (self.top is not None or self.bottom is not None):
+                raise ValueError(f"{where}.position: give (x, y) with top and bottom, or a "
+                                 "point (x, y, z) without them")
+            inside = np.append(position, lower[2]) if position.size == 2 else position
+            self._check_inside(inside, model, f"{where}.position")
+            for key in ("top", "bottom"):
+                value = getattr(self, key)
+                if value is not None and not lower[2] <= value <= upper[2]:
+                    raise ValueError(f"{where}.{key}: z = {value:g} m is outside the model's "
+                                     f"z range {lower[2]:g} - {upper[2]:g} m")
+            path = self.completion(model)
+            if path.shape[0] == 2 and not path[0, 2] > path[1, 2]:
+                raise ValueError(f"{where}.top: z = {path[0, 2]:g} m must be above bottom "
+                                 f"z = {path[1, 2]:g} m")
+        if self.datum is not None and not np.isfinite(self.datum):
+            raise ValueError(f"{where}.datum: expected a finite elevation [m], got {self.datum}")
+
+    @staticmethod
+    def _check_inside(point, model, where):
+        if not model.geometry.contains(point):
+            raise ValueError(f"{where}: {np.asarray(point).tolist()} m is outside the model box "
                              f"{model.geometry.lower.tolist()} - {model.geometry.upper.tolist()} m")
 
 

@@ -25,7 +25,7 @@ from .. import __version__
 from ..effects import effect_class
 from ..fluids.relperm import CoreyRelPerm, TableRelPerm
 from .property_fields import (AnisotropicField, ConstantField, FileField, InclusionField,
-                              LognormalField)
+                              LayeredField, LognormalField)
 from .sampled_field import SampledField
 from .units import DIMENSIONS
 
@@ -126,6 +126,11 @@ def field_table(field, dimension, where):
     """The table of a property field (:mod:`resim.scene.property_fields`)."""
     if isinstance(field, ConstantField):
         return {"type": "constant", "value": quantity(field.value, dimension)}
+    if isinstance(field, LayeredField):
+        return _without_none({"type": "layers",
+                              "thickness": quantities(field.thicknesses, "length"),
+                              "values": quantities(field.values, dimension),
+                              "kv_kh": quantity(field.kv_kh, "dimensionless")})
     if isinstance(field, AnisotropicField):
         return _without_none({"type": "anisotropic", "k_max": quantity(field.k_max, dimension),
                               "k_min": quantity(field.k_min, dimension),
@@ -172,7 +177,11 @@ def well_table(well):
     """One ``[[wells]]`` entry."""
     return _without_none({
         "name": well.name, "type": str(well.type),
-        "position": quantities(well.position, "length"),
+        "position": None if well.position is None else quantities(well.position, "length"),
+        "top": quantity(well.top, "length"), "bottom": quantity(well.bottom, "length"),
+        "trajectory": None if well.trajectory is None else
+        [quantities(point, "length") for point in np.asarray(well.trajectory, float)],
+        "datum": quantity(well.datum, "length"),
         "rate": quantity(well.rate, "rate"), "bhp": quantity(well.bhp, "pressure"),
         "bhp_limit": quantity(well.bhp_limit, "pressure"),
         "radius": quantity(well.radius, "length"), "skin": float(well.skin),

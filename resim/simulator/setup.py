@@ -100,7 +100,8 @@ def build_setup(case):
     gravity = next((e.vector for e in effects.effects if e.name == "gravity"), None)
     wells = tuple(replace(well, injected_mobility=injected) if well.is_injector else well
                   for well in place_wells(case.wells, cloud, rock.permeability, thickness,
-                                          system.scheme.name, case.model, gravity))
+                                          system.scheme.name, case.model, gravity,
+                                          getattr(system.scheme, "faces", None)))
     pairs = None
     if effects.phase_form and case.mode != "pressure":
         pairs = pair_list(system, rock.permeability, thickness)

@@ -26,8 +26,11 @@ Cell aspect ratios beyond :data:`MAX_CALIBRATED_ASPECT` (a horizontal well in a 
 take the measured radius at that aspect scaled by Peaceman's sqrt(w_b^2 + w_c^2) law, which
 is exact in that limit for a two-point operator.
 
-Particle widths w (3,) are the cloud's per-axis spacing (``local_spacing * axis_scale``)
-scaled so that their product is the particle's volume (exact on lattices).
+Particle widths w (3,): the widths of the operator's own cells, w_a = V / (the cell's area
+projected across axis a) from the virtual faces of a flux form (exact for box cells: the
+mean chord along a of a convex cell); without faces (the kernel schemes) the cloud's per-axis
+spacing (``local_spacing * axis_scale``) scaled so that their product is the particle's
+volume.
 """
 
 import math
@@ -63,26 +66,27 @@ class Connections:
     indices: np.ndarray
 
 
-def well_connections(cloud, path, permeability, radius, skin, scheme, where="well"):
+def well_connections(cloud, path, permeability, radius, skin, scheme, where="well", faces=None):
     """The :class:`Connections` of a well completed along ``path`` (P, 3) [m] in a 3D cloud
-    (permeability (N, 3, 3) [m^2], radius r_w [m], skin [1], scheme: the operator's name).
-    A point path (1, 3) is a vertical completion through the one particle there."""
-    particles, lengths, points = trajectory_pieces(cloud, path)
-    widths = particle_widths(cloud, particles)
+    (permeability (N, 3, 3) [m^2], radius r_w [m], skin [1], scheme: the operator's name;
+    faces: its :class:`resim.meshless.faces.VirtualFaces`, or None). A point path (1, 3) is
+    a vertical completion through the one particle there."""
+    particles, lengths, points = trajectory_pieces(cloud, path, faces)
+    widths = particle_widths(cloud, particles, faces)
     indices = np.array([connection_index(permeability[p], length, width, radius, skin,
                                          cloud.smoothing_ratio, scheme, f"{where}, particle {p}")
                         for p, length, width in zip(particles, lengths, widths)])
     return Connections(particles, lengths, points, indices)
 
 
-def trajectory_pieces(cloud, path):
+def trajectory_pieces(cloud, path, faces=None):
     """(particles (C,), projected lengths (C, 3) [m], mean points (C, 3) [m]) of a polyline
-    (P, 3), in the order the trajectory meets them."""
+    (P, 3), in the order the trajectory meets them (faces: for a point path's cell height)."""
     path = np.asarray(path, dtype=float)
     tree = cKDTree(cloud.points / cloud.axis_scale)
     if path.shape[0] == 1:
         particle = int(tree.query(path[0] / cloud.axis_scale)[1])
-        width = particle_widths(cloud, np.array([particle]))[0]
+        width = particle_widths(cloud, np.array([particle]), faces)[0]
         return np.array([particle]), np.array([[0.0, 0.0, width[2]]]), path.copy()
     piece = PIECE_FRACTION * float(np.min(cloud.local_spacing * cloud.axis_scale.min()))
     starts, vectors = [], []
@@ -110,12 +114,31 @@ def trajectory_pieces(cloud, path):
     return particles.astype(np.int64), lengths, points
 
 
-def particle_widths(cloud, particles):
-    """(C, 3) [m] the widths of the particles' cells: the cloud's per-axis spacing there,
-    scaled to the particle's volume."""
+def particle_widths(cloud, particles, faces=None):
+    """(C, 3) [m] the widths of the particles' cells (module doc)."""
+    if faces is not None:
+        return _face_widths(faces, particles)
     widths = cloud.local_spacing[particles, None] * cloud.axis_scale[None, :]
     scale = (cloud.volumes[particles] / np.prod(widths, axis=1)) ** (1.0 / 3.0)
     return widths * scale[:, None]
+
+
+def _face_widths(faces, particles):
+    """(C, 3) [m] V / projected area per axis of the cells of ``particles`` (C,): the area
+    vectors of a cell's faces, outward, sum to its box pieces' opposite; the larger of the
+    positive and negative sums per axis is its projected area with or without them."""
+    slot = np.full(faces.volumes.size, -1, dtype=np.int64)
+    slot[particles] = np.arange(particles.size)
+    positive = np.zeros((particles.size, 3))
+    negative = np.zeros((particles.size, 3))
+    for ends, sign in ((faces.left, 1.0), (faces.right, -1.0)):
+        rows = slot[ends]
+        mine = rows >= 0
+        outward = sign * faces.area[mine]
+        np.add.at(positive, rows[mine], np.maximum(outward, 0.0))
+        np.add.at(negative, rows[mine], np.maximum(-outward, 0.0))
+    projected = np.maximum(positive, negative)
+    return faces.volumes[particles, None] / projected
 
 
 def connection_index(permeability, lengths, widths, radius, skin, smoothing_ratio, scheme,

@@ -152,19 +152,21 @@ class PlacedWell:
         return self.spec.allow_crossflow
 
 
-def place_wells(specs, cloud, permeability, thickness, scheme, model=None, gravity=None):
+def place_wells(specs, cloud, permeability, thickness, scheme, model=None, gravity=None,
+                faces=None):
     """Immutable :class:`PlacedWell` s of the case's wells.
 
     specs: :class:`resim.scene.case.Well` s; permeability (N, d, d) [m^2]; thickness H [m]
     (2D); scheme: the pressure scheme's name (the well index is calibrated on it); model:
     the case's model (3D: the completions' defaults); gravity: the gravity vector (d,)
-    [m/s^2] of an active gravity effect, else None.
+    [m/s^2] of an active gravity effect, else None; faces: the flux form's virtual faces
+    (3D: the cells' widths), or None.
     """
     wells = []
     for k, spec in enumerate(specs):
         if cloud.dimension == 3:
             wells.append(_place_3d(spec, cloud, permeability, scheme, model, gravity,
-                                   f"wells[{k}] ({spec.name!r})"))
+                                   f"wells[{k}] ({spec.name!r})", faces))
             continue
         particle = nearest_particle(cloud, spec.position)
         connection = well_connection(cloud, spec.position, permeability[particle], thickness,
@@ -176,10 +178,11 @@ def place_wells(specs, cloud, permeability, thickness, scheme, model=None, gravi
     return wells
 
 
-def _place_3d(spec, cloud, permeability, scheme, model, gravity, where):
+def _place_3d(spec, cloud, permeability, scheme, model, gravity, where, faces):
     """The :class:`PlacedWell` of a 3D well along its completion (module doc)."""
     path = spec.completion(model)
-    found = well_connections(cloud, path, permeability, spec.radius, spec.skin, scheme, where)
+    found = well_connections(cloud, path, permeability, spec.radius, spec.skin, scheme, where,
+                             faces)
     offsets = None
     if gravity is not None:
         datum = np.array([path[0, 0], path[0, 1], spec.datum_elevation(model)])
