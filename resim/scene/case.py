@@ -27,7 +27,9 @@ from ..fluids.phases import Fluid
 from ..fluids.relperm import CoreyRelPerm, TableRelPerm
 from ..meshless.schemes import SCHEMES
 from ..pressure.linear_solvers import SOLVERS
+from .events import STATUSES, wells_in_force
 from .model import Particles, ReservoirModel, check_particles
+from .schedule import Schedule
 from .sources import DEFAULT_WELL_RADIUS, FACES, FaceBoundary, FaceType, Well, WellType
 from .toml_values import check_range
 
@@ -49,34 +51,6 @@ class Mode(StrEnum):
 TRANSPORTS = ("local-implicit", "explicit")
 ORDERS = (1, 2)
 """Transport orders: 1 upwind, 2 limited second order."""
-
-
-@dataclass
-class Schedule:
-    """End and report cadence, each as a time [s] or in pore volumes injected (the other None)."""
-
-    end: float | None = None
-    end_pvi: float | None = None
-    report_every: float | None = None
-    report_every_pvi: float | None = None
-
-    @property
-    def in_pvi(self):
-        return self.end_pvi is not None or self.report_every_pvi is not None
-
-    def validate(self, where="schedule"):
-        for time_key, pvi_key in (("end", "end_pvi"), ("report_every", "report_every_pvi")):
-            given = [key for key in (time_key, pvi_key) if getattr(self, key) is not None]
-            if len(given) != 1:
-                raise ValueError(f"{where}.{time_key}: give exactly one of '{time_key}' (a time) "
-                                 f"or '{pvi_key}' (pore volumes injected), got "
-                                 f"{given or 'neither'}")
-            check_range(getattr(self, given[0]), f"{where}.{given[0]}", 0.0, lower_open=True)
-        for end_key, report_key in (("end", "report_every"), ("end_pvi", "report_every_pvi")):
-            end, report = getattr(self, end_key), getattr(self, report_key)
-            if end is not None and report is not None and report > end:
-                raise ValueError(f"{where}.{report_key}: {report:g} is longer than "
-                                 f"{end_key} = {end:g}")
 
 
 @dataclass
@@ -226,6 +200,9 @@ class Case:
         names = []
         for index, well in enumerate(self.wells):
             well.validate(self.model, f"wells[{index}]")
+            if well.status not in STATUSES:
+                raise ValueError(f"wells[{index}].status: {well.status!r} is not valid; valid "
+                                 f"values: {', '.join(map(repr, STATUSES))}")
             if well.name in names:
                 raise ValueError(f"wells[{index}].name: {well.name!r} is already the name of "
                                  f"wells[{names.index(well.name)}]; well names must be unique")
@@ -237,7 +214,7 @@ class Case:
                 raise ValueError(f"boundary[{index}].face: face {face.face!r} already has a "
                                  "condition")
             faces.append(face.face)
-        self._validate_drive()
+        self._validate_drive(self.wells)
         self._validate_schedule()
         check_particles(self.model, self.particles)
         self.numerics.validate(list(self.effects), self.mode)
@@ -281,40 +258,55 @@ class Case:
         """True if the pressure is integrated in time (a compressible case)."""
         return any(effect_class(name).time_dependent for name in self.effects)
 
-    def _validate_drive(self):
-        """Something drives the flow and, with no pressure fixed, rates balance."""
-        wells, boundary = self.wells, self.boundary
+    def _validate_drive(self, wells, where="wells"):
+        """Something drives the flow and, with no pressure fixed, rates balance (the wells in
+        force, shut ones aside; ``where`` names them in errors)."""
+        boundary = self.boundary
         if self.stores_fluid or (self.drives_itself and not wells and not boundary):
             return
         if not wells and not boundary:
             raise ValueError("wells: the scene has no [[wells]] and no [[boundary]] entries, so "
                              "nothing drives the flow")
+        shut = [w.name for w in wells if w.status == "shut"]
+        wells = [w for w in wells if w.status != "shut"]
+        if shut and not wells and not boundary and not self.stores_fluid:
+            raise ValueError(f"{where}: every well is shut ({', '.join(map(repr, shut))}) and "
+                             "no boundary face is open: an incompressible reservoir then has "
+                             "no pressure level; keep a well open, or make the reservoir "
+                             "compressible (effects)")
         fixes_pressure = any(w.bhp is not None or w.bhp_limit is not None for w in wells) or \
             any(face.type == FaceType.PRESSURE for face in boundary)
         if fixes_pressure:
             return
         injected = sum(w.rate for w in wells if w.is_injector) + sum(f.rate for f in boundary)
         produced = sum(w.rate for w in wells if not w.is_injector)
-        if abs(injected - produced) > RATE_BALANCE_TOLERANCE * max(injected, produced):
-            raise ValueError(f"wells: no well or face fixes a pressure, so the incompressible flow "
-                             f"needs injection = production; got {injected:g} m^3/s in and "
-                             f"{produced:g} m^3/s out. Give a well 'bhp' or a [[boundary]] of "
-                             "type 'pressure'")
+        if abs(injected - produced) > RATE_BALANCE_TOLERANCE * max(injected, produced, 0.0):
+            raise ValueError(f"{where}: no well or face fixes a pressure, so the "
+                             f"incompressible flow needs injection = production; got "
+                             f"{injected:g} m^3/s in and {produced:g} m^3/s out. Give a well "
+                             "'bhp' or a [[boundary]] of type 'pressure'")
 
     def _validate_schedule(self):
         schedule = self.schedule
         if self.mode == Mode.PRESSURE and not self.time_dependent:
+            if schedule.events:
+                raise ValueError("schedule.events: a pressure-only scene is one solve; well "
+                                 "events need a run in time")
             return     # one solve: the schedule is not used
         schedule.validate()
-        if self.mode == Mode.PRESSURE and (schedule.end is None or schedule.report_every is None):
+        if self.mode == Mode.PRESSURE and (schedule.end is None or schedule.report_every is None
+                                           or schedule.events):
             raise ValueError("schedule: a pressure-only scene has no injected pore volumes; "
-                             "give end and report_every as times")
+                             "give end and report_every as fixed times (no calendar reports, "
+                             "report dates or well events)")
         injects = any(w.is_injector for w in self.wells) or \
             any(face.type == FaceType.RATE for face in self.boundary)
         if schedule.in_pvi and not injects:
             raise ValueError("schedule.end_pvi: the scene injects no water (no injector, no rate "
                              "face), so pore volumes injected never grow; give end and "
                              "report_every as times")
+        for time, fired, wells in wells_in_force(self.wells, schedule.events, self.model):
+            self._validate_drive(wells, f"schedule.events[{fired[-1]}] (at {time:g} s)")
 
 
 def _check_choice(value, choices, key):

@@ -24,6 +24,7 @@ from .case import (FACES, TRANSPORTS, Case, FaceBoundary, FaceType, Initial, Ini
                    Numerics, Schedule, Well, WellType, DEFAULT_WELL_RADIUS,
                    DEFAULT_INITIAL_PRESSURE)
 from .effect_sections import SECTION_KEYS, read_effects
+from . import schedule_reader
 from .model import LAYOUTS, Particles, load_model, read_model
 from .point_cloud import read_points_file
 from .units import to_si_array, unit_factor
@@ -36,7 +37,8 @@ TOP_LEVEL_KEYS = {"model", "description", "mode", "effects", "relperm", "fluid",
                   "boundary", "schedule", "particles", "numerics", "initial", *SECTION_KEYS}
 REQUIRED_TOP_LEVEL_KEYS = ("model", "relperm", "fluid", "particles")
 WELL_KEYS = {"name", "position", "type", "rate", "bhp", "bhp_limit", "radius", "skin",
-             "allow_crossflow", "top", "bottom", "trajectory", "datum"}
+             "allow_crossflow", "top", "bottom", "trajectory", "datum", "status"}
+WELL_STATUSES = ("open", "shut")
 
 
 def load_case(path):
@@ -174,6 +176,7 @@ def read_well(table, dimension, where):
         radius=read_quantity(table, "radius", "length", where, default=DEFAULT_WELL_RADIUS),
         skin=read_quantity(table, "skin", "dimensionless", where, default=0.0),
         allow_crossflow=read_flag(table, "allow_crossflow", where, default=False),
+        status=read_choice(table, "status", WELL_STATUSES, where, default="open"),
     )
 
 
@@ -224,15 +227,9 @@ def read_mode_schedule(data, mode, effects):
 
 
 def read_schedule(table, where="schedule"):
-    """:class:`~resim.scene.case.Schedule` of the [schedule] table."""
-    check_keys(table, where, {"end", "end_pvi", "report_every", "report_every_pvi"})
-    return Schedule(
-        end=read_quantity(table, "end", "time", where, default=None),
-        end_pvi=read_quantity(table, "end_pvi", "dimensionless", where, default=None),
-        report_every=read_quantity(table, "report_every", "time", where, default=None),
-        report_every_pvi=read_quantity(table, "report_every_pvi", "dimensionless", where,
-                                       default=None),
-    )
+    """:class:`~resim.scene.case.Schedule` of the [schedule] table (times, dates, calendar
+    reports and well events: :mod:`resim.scene.schedule_reader`)."""
+    return schedule_reader.read_schedule(table, where)
 
 
 def read_particles(table, where="particles", model=None, base_dir=None):

@@ -69,6 +69,7 @@ class Well:
     bottom: float | None = None
     trajectory: np.ndarray | None = None
     datum: float | None = None
+    status: str = "open"         # "shut": no flow until a schedule event opens it
 
     @property
     def is_injector(self):

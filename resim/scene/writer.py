@@ -27,6 +27,7 @@ from ..fluids.relperm import CoreyRelPerm, TableRelPerm
 from .property_fields import (AnisotropicField, ConstantField, FileField, InclusionField,
                               LayeredField, LognormalField)
 from .sampled_field import SampledField
+from .dates import CALENDAR_WORDS
 from .units import DIMENSIONS
 
 
@@ -185,7 +186,7 @@ def well_table(well):
         "rate": quantity(well.rate, "rate"), "bhp": quantity(well.bhp, "pressure"),
         "bhp_limit": quantity(well.bhp_limit, "pressure"),
         "radius": quantity(well.radius, "length"), "skin": float(well.skin),
-        "allow_crossflow": bool(well.allow_crossflow)})
+        "allow_crossflow": bool(well.allow_crossflow), "status": str(well.status)})
 
 
 def effect_table(cls, parameters):
@@ -210,11 +211,26 @@ def effect_table(cls, parameters):
 
 
 def _schedule_table(schedule):
-    return _without_none({"end": quantity(schedule.end, "time"),
+    months = {count: word for word, count in CALENDAR_WORDS.items()}
+    every = quantity(schedule.report_every, "time") if schedule.report_months is None else \
+        months.get(schedule.report_months, f"{schedule.report_months} month")
+    return _without_none({"start_date": schedule.start_date,
+                          "end": quantity(schedule.end, "time"),
                           "end_pvi": quantity(schedule.end_pvi, "dimensionless"),
-                          "report_every": quantity(schedule.report_every, "time"),
+                          "report_every": every,
                           "report_every_pvi": quantity(schedule.report_every_pvi,
-                                                       "dimensionless")})
+                                                       "dimensionless"),
+                          "report_times": None if schedule.report_times is None else
+                          [quantity(time, "time") for time in schedule.report_times],
+                          "events": [event_table(event) for event in schedule.events] or None})
+
+
+def event_table(event):
+    """One ``[[schedule.events]]`` entry (its time in seconds since the start)."""
+    dimensions = {"rate": "rate", "bhp": "pressure", "bhp_limit": "pressure"}
+    return {"time": quantity(event.time, "time"), "well": event.well,
+            **{key: quantity(value, dimensions[key]) if key in dimensions else str(value)
+               for key, value in event.changes().items()}}
 
 
 def _numerics_table(numerics):
