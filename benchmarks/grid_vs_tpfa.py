@@ -3,14 +3,15 @@ cells (tracker issue 10, item 3: "compare it with a TPFA run of the same cells")
 
 Usage::
 
-    python benchmarks/grid_vs_tpfa.py                 # the three decks of models/grids
+    python benchmarks/grid_vs_tpfa.py                 # the four decks of models/grids
     python benchmarks/grid_vs_tpfa.py --decks models/grids/layered_box.grdecl
 
 For each deck the same single-phase problem is solved twice on the deck's active cells:
 the first column of cells (i = 0) held at 200 bar, the last (i = ncol - 1) at 100 bar,
 no flow elsewhere, a 1 cP fluid. resim: ``solve_pressure`` with the conservative scheme on
-the grid's particles (centroids, the cells' own permeability tensors; the virtual faces of
-their cells in the model box). TPFA: the two-point transmissibilities of xtgeo
+the grid's particles (cell centres, the cells' own permeability tensors) and the grid's own
+faces (:mod:`resim.meshless.grid_faces`: fault overlaps and PINCH connections included).
+TPFA: the two-point transmissibilities of xtgeo
 (``Grid.get_cell_transmissibilities``: harmonic half-transmissibilities through the shared
 faces, clipped across faults, plus the fault and pinch-out NNCs), assembled and solved with
 scipy. Printed: the flow rate through the block, each method's, their relative difference,
@@ -42,13 +43,12 @@ def boundary_masks(cells):
 
 
 def resim_solve(cells, inlet, outlet):
-    """(pressure (N,) [Pa], rate [m3/s] into the inlet cells, seconds) with resim (the deck
-    read directly: a model file refuses decks whose cells leave gaps in their box)."""
+    """(pressure (N,) [Pa], rate [m3/s] into the inlet cells, seconds) with resim."""
     from resim.pressure.solve import solve_pressure
+    from resim.scene.grid_deck import grid_cloud
     from resim.scene.model import Particles
-    from resim.scene.point_cloud import point_cloud
 
-    cloud = point_cloud(Particles(points=cells.points), cells.lower, cells.upper)
+    cloud = grid_cloud(cells, Particles())
     permeability = cells.points.permeability
     fixed = inlet | outlet
     values = np.where(inlet, 200 * BAR, 100 * BAR)[fixed]

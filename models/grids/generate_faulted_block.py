@@ -11,7 +11,8 @@ The geometry (depths positive down, metres):
 * a normal fault along the pillars at x = 300 m (i = 12): the cells east of it are 6 m
   deeper (``--unfaulted``: no throw, and no dip, for the comparison with TPFA);
 * layer thicknesses 4, 0.5, 2 (1 - x / 400) (thinning to zero at x = 400 m; its cells
-  whose west side is thinner than 0.5 m, from x = 325 m on, are pinched out: ACTNUM 0),
+  whose west side is thinner than 0.5 m, from x = 325 m on, are pinched out: ACTNUM 0, and
+  PINCH 0.5 m connects the cells above and below them),
   3, 2, 4 m;
 * porosity 0.22, 0.18, 0.15, 0.25, 0.20, 0.24 by layer; NTG 0.9, 0.8, 0.7, 1.0, 0.95, 1.0;
   PERMX 200, 50, 20, 500, 150, 300 mD by layer times exp(0.3 sin(x / 100) cos(y / 80));
@@ -36,7 +37,8 @@ FAULT_COLUMN = 12
 THROW = 6.0                      # [m]
 THICKNESS = (4.0, 0.5, None, 3.0, 2.0, 4.0)
 MIN_THICKNESS = 0.5
-"""[m] a cell whose west side is thinner than this is pinched out: ACTNUM 0."""
+"""[m] a cell whose west side is thinner than this is pinched out: ACTNUM 0; the deck's PINCH
+threshold thickness (the cells above and below connect across it)."""
 POROSITY = (0.22, 0.18, 0.15, 0.25, 0.20, 0.24)
 NET_TO_GROSS = (0.9, 0.8, 0.7, 1.0, 0.95, 1.0)
 PERMEABILITY = (200.0, 50.0, 20.0, 500.0, 150.0, 300.0)
@@ -116,6 +118,7 @@ def deck(faulted=True, pinch=True, uniform=False):
     blocks = [f"-- {kind} block written by "
               "models/grids/generate_faulted_block.py (metres, mD)",
               "SPECGRID\n " + f"{ncol} {nrow} {nlay} 1 F" + "\n/",
+              *([f"PINCH\n {MIN_THICKNESS} /"] if pinch else []),
               keyword("COORD", pillars, fmt="{:.3f}"),
               keyword("ZCORN", zcorn.ravel(), per_line=8, fmt="{:.4f}"),
               keyword("ACTNUM", fortran(actnum), per_line=20, fmt="{:d}"),

@@ -27,6 +27,10 @@ field                     shape      meaning
 ``local_spacing``         (N,)       each particle's spacing in the scaled
                                      coordinates [m] (``spacing`` everywhere for
                                      a uniform cloud)
+``faces``                 or None    the cells' own faces (a corner-point grid's,
+                                     :mod:`resim.meshless.grid_faces`), which the
+                                     conservative scheme takes instead of the
+                                     Voronoi cells of the points
 ========================  =========  ==========================================
 
 The support of a pair is ``2 c max(local_spacing_I, local_spacing_J)`` in the scaled
@@ -67,6 +71,7 @@ class Cloud:
     upper: np.ndarray = field(default=None, repr=False)
     axis_scale: np.ndarray = field(default=None, repr=False)
     local_spacing: np.ndarray = field(default=None, repr=False)
+    faces: object = field(default=None, repr=False)
 
     @property
     def n_particles(self):
@@ -101,13 +106,15 @@ class Cloud:
         return np.diff(self.neighbour_offsets)
 
     def with_smoothing_ratio(self, smoothing_ratio):
-        """A new cloud with h = smoothing_ratio * spacing and fresh neighbour lists."""
-        return build_cloud(
+        """A new cloud with h = smoothing_ratio * spacing and fresh neighbour lists (its own
+        faces kept)."""
+        cloud = build_cloud(
             self.points, self.volumes, self.spacing, smoothing_ratio,
             boundary_normals=self.boundary_normals, boundary_areas=self.boundary_areas,
             region=self.region, interface=self.interface, lower=self.lower, upper=self.upper,
             axis_scale=self.axis_scale, local_spacing=self.local_spacing,
         )
+        return cloud if self.faces is None else replace(cloud, faces=self.faces)
 
     def with_volumes(self, volumes):
         """A new cloud with other particle volumes (same neighbours)."""

@@ -56,6 +56,8 @@ class VirtualFaces:
     side_cells: np.ndarray
     side_cell_area: np.ndarray
     side_cell_centroid: np.ndarray
+    fractions: np.ndarray = None
+    regular: np.ndarray = None
 
     @property
     def side_area(self):
@@ -100,7 +102,11 @@ class VirtualFaces:
 
 
 def virtual_faces(cloud):
-    """The :class:`VirtualFaces` of a cloud (2D or 3D, with a box ``cloud.lower .. upper``)."""
+    """The :class:`VirtualFaces` of a cloud (2D or 3D, with a box ``cloud.lower .. upper``):
+    the cloud's own ``faces`` when it has them (a corner-point grid's cells), else its
+    Voronoi cells."""
+    if cloud.faces is not None:
+        return cloud.faces
     d = cloud.dimension
     if d == 1:
         return _faces_1d(cloud)

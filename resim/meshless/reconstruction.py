@@ -36,6 +36,20 @@ def face_stencils(faces, n_particles, points, axis_scale=None):
     return np.cumsum(offsets), columns.astype(index_dtype(n_particles)), weights
 
 
+def stencil_mask(faces, n_particles):
+    """(Q,) True for the slots of :func:`face_stencils` whose neighbour may enter the
+    particle's gradient: those of the faces ``faces.regular`` marks (a grid's connections
+    between grid neighbours), every slot when the faces have no such marks."""
+    left, right = faces.left, faces.right
+    if faces.regular is None:
+        return np.ones(2 * left.shape[0], dtype=np.bool_)
+    rows = np.concatenate([left, right])
+    columns = np.concatenate([right, left])
+    order = np.lexsort((columns, rows))
+    return np.ascontiguousarray(np.concatenate([faces.regular, faces.regular])[order],
+                                dtype=np.bool_)
+
+
 @numba.njit(cache=True)
 def gradient_coefficients(points, offsets, neighbours, weights, mask):
     """(coefficients (Q, d), deficient (N,)): c_IK of the module docstring; ``deficient`` flags

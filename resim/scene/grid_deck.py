@@ -12,44 +12,60 @@ decks; resdata reads them too but is built around Eclipse's binary outputs). Eve
 cell (ACTNUM 1, or all cells when the deck has no ACTNUM) with a positive bulk volume and
 porosity becomes a particle:
 
-* at the cell's centroid, with z the elevation (z = -depth: GRDECL depths point down,
-  resim's third axis up, the way gravity's default direction reads it);
+* at the cell's centre (the mean of its eight corners, xtgeo's), with z the elevation
+  (z = -depth: GRDECL depths point down, resim's third axis up, the way gravity's default
+  direction reads it);
 * with the cell's bulk volume, so the pore volume is PORO x NTG x V, the deck's;
 * porosity PORO x NTG (the pore fraction of the bulk), permeability the diagonal tensor
   diag(NTG PERMX, NTG PERMY, PERMZ) (the net-to-gross scaling of the horizontal
   permeabilities of the usual simulators' transmissibilities);
 * its (i, j, k) indices, zero-based, kept for wells and output;
-* the metric of thin layers: the cloud's axis scale is the median cell size per axis
-  (50:1 cells are the normal case, the operator's per-axis support handles them) and each
-  particle's local spacing its own cell's largest size in the scaled coordinates.
+* the metric of thin layers (the cloud's neighbour lists): the axis scale is the median
+  cell size per axis (50:1 cells are the normal case) and each particle's local spacing
+  its own cell's largest size in the scaled coordinates.
 
 Keywords: SPECGRID, COORD, ZCORN (the geometry, required), ACTNUM (optional), PORO and
-PERMX (required), PERMY (default PERMX), PERMZ (default PERMX), NTG (default 1). A missing
-keyword, a deck xtgeo cannot read, or properties of the wrong size are errors naming the
-file and the keyword. The model box is the bounding box of the active cells' corners.
+PERMX (required), PERMY (default PERMX), PERMZ (default PERMX), NTG (default 1), PINCH (its
+threshold thickness; none: no pinch-outs). A missing keyword, a deck xtgeo cannot read, or
+properties of the wrong size are errors naming the file and the keyword. The model box is
+the bounding box of the active cells' corners.
 
-**What is refused, and why.** The conservative operator builds the virtual (Voronoi) cells
-of the particles in the model box. When the active cells fill their bounding box (a
-layered box, any ACTNUM-complete deck without faults or pinch-outs) those cells are the
-grid's and the operator is the grid's. When they do not (a fault throw, a pinched-out
-layer, inactive cells leave gaps), the virtual cells grow into the gaps and connect the
-cells across them: measured on the faulted block of ``models/grids`` (45 % of its box
-filled) the flow through it came out 1.98 times the TPFA rate of the same cells, and 0.96
-times on its unfaulted, pinched version (91 %) (``benchmarks/grid_vs_tpfa.py``). And the
-faces between particles lie midway between their centres: where cell sizes vary along an
-axis (layers of 4 m next to 0.5 m) a thick cell's virtual cell loses rock to its thin
-neighbour, 14 % less flow than TPFA on the layered box. On the box of uniform cells the
-flow agrees with TPFA to 3e-4. Decks that are not uniform boxes are refused
-(:func:`check_representable`) until the operator's cells are the grid's (a power diagram
-whose weights are the cells' half-widths would make them so on rectilinear grids; faults
-need the grid's own faces).
+**The operator's cells are the grid's.** The conservative operator balances fluxes through
+the faces of each particle's cell; for a deck those are the grid's own cells and faces
+(:mod:`resim.meshless.grid_faces`: the overlaps of the cells' faces on shared pillars,
+faults' included, the vertical faces in a column, across pinched-out cells when the deck
+has PINCH), not the Voronoi cells of the centres. Why not the Voronoi cells, or a power
+(Laguerre) diagram whose weights would move the faces to the cells' boundaries: the
+Voronoi faces lie midway between centres, so a thick cell next to a thin one lost rock to
+it (14 % less flow than TPFA on the layered box), and the cells grew into every gap
+(inactive cells, a fault's throw), connecting cells that do not touch (1.98 times TPFA's
+flow on the faulted block). A power diagram reproduces a rectilinear grid (weights the
+squared half-diagonals) but not the sloping layer boundaries of a pinch-out, a dipping
+layer, the overlaps of a fault's non-neighbour connections or a cell facing an inactive
+one; the grid's faces are all of those, exactly on vertical pillars. Each face carries where
+it cuts the segment between the two centres, so the face tensor is the distance-weighted
+mean (the harmonic one is TPFA's half-transmissibility sum), and only the faces between
+grid neighbours enter the gradient reconstruction (across a fault or a pinch-out the
+cells are not a smooth neighbourhood: measured on the faulted block, the gradients with
+the fault's neighbours in them turned the flow through the fault around, 0.52 times
+TPFA's flow). Measured against the TPFA of the same cells (``benchmarks/grid_vs_tpfa.py``,
+face-to-face flow): uniform box +0.03 %, layered box of 0.5-4 m layers +0.03 %, pinched-out
+block +0.01 %, faulted (and dipping) block -0.26 %. The differences that remain are the
+face tensors (arithmetic where the neighbours' permeabilities differ by less than 2:1,
+TPFA's are harmonic everywhere) and, on the dipping and faulted block, the operator's
+gradient correction of the non-K-orthogonal connections, which TPFA leaves out.
+
+Wells given by cells: :func:`well_cells` turns a well's (i, j, k) cells (1-based, as
+COMPDAT) into its trajectory through the cells' centres and the cells' particles.
 """
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..meshless.grid_faces import grid_faces
 from .point_cloud import PointData
 
 REQUIRED_PROPERTIES = ("PORO", "PERMX")
@@ -70,6 +86,10 @@ class GridCells:
     permeability_unit: str
     excluded: int
     sizes: np.ndarray = None      # (N, 3) the cells' dx, dy, dz [m]
+    faces: object = None          # VirtualFaces of the cells (resim.meshless.grid_faces)
+    pinch: float = 0.0            # [m] the PINCH threshold thickness (0: no PINCH keyword)
+    corners: np.ndarray = None    # (N, 8, 3) the particles' cells' corners [m], z up
+    number: np.ndarray = None     # (ncol, nrow, nlay) each cell's particle, -1 for none
 
 
 def read_grid_deck(path, permeability_factor, permeability_unit="mD", where="grid.file"):
@@ -107,9 +127,169 @@ def read_grid_deck(path, permeability_factor, permeability_unit="mD", where="gri
     data.axis_scale = scale
     data.local_spacing = (sizes / scale).max(axis=1)
     data.cell_index = np.argwhere(use)
-    lower, upper = _corner_box(grid, use)
+    corners = _corners(grid)
+    lower, upper = _corner_box(corners[use])
+    number = -np.ones(use.shape, dtype=np.int64)
+    number[use] = np.arange(points.shape[0])
+    pinch = pinch_thickness(path)
+    thickness = (corners[..., 0:4, 2] - corners[..., 4:8, 2]).mean(axis=-1)
+    bypass = ~use & ((thickness <= 0.0) | (~active & (thickness < pinch)))
+    faces = grid_faces(corners, _pillars(corners), number, points, volume[use], bypass)
     return GridCells(data, lower, upper, tuple(int(n) for n in grid.dimensions), path,
-                     permeability_unit, int(use.size - use.sum()), sizes)
+                     permeability_unit, int(use.size - use.sum()), sizes, faces, pinch,
+                     corners[use], number)
+
+
+def grid_cloud(cells, particles, lower=None, upper=None):
+    """The :class:`resim.Cloud` of a deck's cells (:class:`GridCells`) for a
+    :class:`resim.scene.model.Particles` recipe (its smoothing): the particles at the cells'
+    centres with their bulk volumes, carrying the cells' own faces
+    (:mod:`resim.meshless.grid_faces`), which the conservative operator uses."""
+    from dataclasses import replace
+
+    from .point_cloud import point_cloud
+
+    lower = cells.lower if lower is None else lower
+    upper = cells.upper if upper is None else upper
+    cloud = point_cloud(replace(particles, points=cells.points), lower, upper)
+    return replace(cloud, faces=cells.faces)
+
+
+_FACE_CORNERS = {"top": (0, 1, 2, 3), "bottom": (4, 5, 6, 7), "west": (0, 2, 4, 6),
+                 "east": (1, 3, 5, 7), "south": (0, 1, 4, 5), "north": (2, 3, 6, 7)}
+_AWAY = {(0, -1): "east", (0, 1): "west", (1, -1): "north", (1, 1): "south",
+         (2, -1): "bottom", (2, 1): "top"}
+"""(axis, sign of the next cell's index step) -> the face of a well's end cell away from it."""
+
+
+def well_cells(cells, column=None, layers=None, ijk=None, where="well"):
+    """(trajectory (P, 3) [m], particles (C,)) of a well given by grid cells: the points of
+    its path through the cells' centres and the particle of each cell, in the order given.
+
+    The cells, 1-based (i, j, k) as Eclipse's COMPDAT counts them: either ``column`` (i, j)
+    with ``layers`` (k1, k2) (k1 <= k2, both included: a vertical completion from the top
+    of k1 to the bottom of k2), or ``ijk`` a list of (i, j, k) cells (a deviated or
+    horizontal well, in the order the well passes them). The trajectory runs from the
+    centre of the first cell's face away from the second (its top for a column going down;
+    a single cell: its top) through every cell's centre to the centre of the last cell's face
+    away from the one before (its bottom), so P = C + 2 points: an inflow segment in every
+    cell. ``cells`` is the deck's :class:`GridCells`.
+
+    ValueError naming ``where`` and the cell: an index outside the grid, a cell that is not
+    a particle (inactive, pinched out, of zero volume or porosity), a cell given twice, or
+    neither (or both) of the two forms.
+    """
+    indices = _well_indices(cells, column, layers, ijk, where)
+    particles = np.empty(len(indices), dtype=np.int64)
+    for n, (i, j, k) in enumerate(indices):
+        particle = int(cells.number[i - 1, j - 1, k - 1])
+        if particle < 0:
+            raise ValueError(f"{where}: cell (i, j, k) = ({i}, {j}, {k}) of "
+                             f"{cells.path.name} is not active (ACTNUM 0, pinched out, or of "
+                             "zero volume or porosity): a well connects only to active cells")
+        particles[n] = particle
+    if np.unique(particles).size != particles.size:
+        twice = _first_repeat(indices)
+        raise ValueError(f"{where}: cell (i, j, k) = {twice} is given twice; a well passes "
+                         "each cell once")
+    centres = cells.points.points[particles]
+    first = _end_face(cells, indices, particles, 0)
+    last = _end_face(cells, indices, particles, -1)
+    return np.vstack([first, centres, last]), particles
+
+
+def _well_indices(cells, column, layers, ijk, where):
+    """The well's cells as a list of 1-based (i, j, k) tuples, checked against the grid."""
+    if (ijk is None) == (column is None):
+        raise ValueError(f"{where}: give either a column (i, j) with its layers (k1, k2) or "
+                         "a list of (i, j, k) cells, one of the two")
+    if ijk is None:
+        column = _integers(column, 2, f"{where}: the column (i, j)")
+        if layers is None:
+            raise ValueError(f"{where}: the column {tuple(column)} needs its layers (k1, k2), "
+                             "1-based, both included")
+        k1, k2 = _integers(layers, 2, f"{where}: the layers (k1, k2)")
+        if k2 < k1:
+            raise ValueError(f"{where}: the layers (k1, k2) = ({k1}, {k2}) must have "
+                             "k1 <= k2 (1-based, both included)")
+        indices = [(column[0], column[1], k) for k in range(k1, k2 + 1)]
+    else:
+        if layers is not None:
+            raise ValueError(f"{where}: layers go with a column; a list of cells gives each "
+                             "cell's own k")
+        if len(ijk) == 0:
+            raise ValueError(f"{where}: the list of (i, j, k) cells is empty")
+        indices = [tuple(_integers(cell, 3, f"{where}: cell {n}")) for n, cell in enumerate(ijk)]
+    for cell in indices:
+        for value, size, name in zip(cell, cells.shape, "ijk"):
+            if not 1 <= value <= size:
+                raise ValueError(f"{where}: cell (i, j, k) = {cell} is outside the grid of "
+                                 f"{cells.path.name}: {name} = {value} must be in 1 .. {size} "
+                                 f"(1-based; the grid is {cells.shape[0]} x {cells.shape[1]} "
+                                 f"x {cells.shape[2]})")
+    return indices
+
+
+def _integers(values, count, what):
+    """``count`` ints of ``values`` (a sequence of whole numbers), else ValueError."""
+    try:
+        items = list(values)
+    except TypeError:
+        items = None
+    if items is None or len(items) != count or not all(
+            isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in items):
+        raise ValueError(f"{what} must be {count} whole numbers (1-based indices), got "
+                         f"{values!r}")
+    return [int(v) for v in items]
+
+
+def _first_repeat(indices):
+    seen = set()
+    for cell in indices:
+        if cell in seen:
+            return cell
+        seen.add(cell)
+    return None
+
+
+def _end_face(cells, indices, particles, end):
+    """(3,) the centre of the end cell's face away from its neighbour in the well (its top
+    for the first cell of a single-cell well, its bottom for the last)."""
+    if len(indices) == 1:
+        face = "top" if end == 0 else "bottom"
+    else:
+        here, there = (indices[0], indices[1]) if end == 0 else (indices[-1], indices[-2])
+        step = np.subtract(there, here)
+        axis = int(np.argmax(np.abs(step)))
+        face = _AWAY[(axis, int(np.sign(step[axis])))]
+    return cells.corners[particles[end], list(_FACE_CORNERS[face])].mean(axis=0)
+
+
+PINCH_DEFAULT = 0.001
+"""[m] Eclipse's PINCH threshold thickness when the keyword gives none (``1*``)."""
+
+
+def pinch_thickness(path):
+    """[m] the threshold thickness of the deck's PINCH keyword (its first item; Eclipse's
+    0.001 m when defaulted), 0 when the deck has none: inactive cells thinner than it are
+    pinched out, and the active cells above and below them connect across them."""
+    text = Path(path).read_text(errors="replace")
+    match = re.search(r"^PINCH\b[^\n]*\n((?:\s*--[^\n]*\n)*)\s*([^\s/]*)", text, re.MULTILINE)
+    if match is None:
+        return 0.0
+    item = match.group(2)
+    if item in ("", "1*"):
+        return PINCH_DEFAULT
+    try:
+        value = float(item)
+    except ValueError:
+        raise ValueError(f"grid.file: {Path(path).name} keyword PINCH: its threshold "
+                         f"thickness {item!r} is not a number (give metres, or 1* for "
+                         f"Eclipse's {PINCH_DEFAULT} m)") from None
+    if not value >= 0.0:
+        raise ValueError(f"grid.file: {Path(path).name} keyword PINCH: threshold thickness "
+                         f"{value:g} m must be non-negative")
+    return value
 
 
 def _properties(grid, path, where):
@@ -151,53 +331,35 @@ def _cell_sizes(grid, use):
                             for getter in (grid.get_dx, grid.get_dy, grid.get_dz)])
 
 
-def _corner_box(grid, use):
-    """(lower, upper) (3,) [m] of the used cells' corners (z up)."""
-    xyz = [np.ma.getdata(p.values).astype(float)[use] for p in grid.get_xyz_corners()]
-    x = np.concatenate([xyz[c] for c in range(0, 24, 3)])
-    y = np.concatenate([xyz[c] for c in range(1, 24, 3)])
-    z = -np.concatenate([xyz[c] for c in range(2, 24, 3)])
-    return np.array([x.min(), y.min(), z.min()]), np.array([x.max(), y.max(), z.max()])
+def _corners(grid):
+    """(ncol, nrow, nlay, 8, 3) every cell's corners [m], z up (xtgeo's corner order: the
+    top's (i, j), (i+1, j), (i, j+1), (i+1, j+1), then the bottom's)."""
+    xyz = [np.ma.getdata(p.values).astype(float) for p in grid.get_xyz_corners()]
+    corners = np.stack(xyz, axis=-1).reshape(*xyz[0].shape, 8, 3)
+    corners[..., 2] *= -1.0
+    return corners
 
 
-FILL_TOLERANCE = 1e-6
-"""Relative shortfall of the cells' bulk volume against their bounding box accepted."""
-SIZE_TOLERANCE = 1e-6
-"""Relative spread of the cell sizes along an axis accepted (largest / smallest - 1)."""
+def _pillars(corners):
+    """(ncol + 1, nrow + 1, 2, 3): the highest and the lowest corner on each pillar [m] (two
+    points of its line: every corner lies on its pillar)."""
+    ni, nj = corners.shape[:2]
+    top = np.full((ni + 1, nj + 1, 3), np.nan)
+    bottom = np.full((ni + 1, nj + 1, 3), np.nan)
+    for c, (di, dj) in enumerate(((0, 0), (1, 0), (0, 1), (1, 1))):
+        for candidate in (corners[:, :, 0, c], corners[:, :, -1, 4 + c]):
+            for out, higher in ((top, True), (bottom, False)):
+                view = out[di:di + ni, dj:dj + nj]
+                better = np.isnan(view[..., 2]) | ((candidate[..., 2] > view[..., 2]) if higher
+                                                   else (candidate[..., 2] < view[..., 2]))
+                view[better] = candidate[better]
+    return np.stack([top, bottom], axis=2)
 
 
-def check_representable(cells, where="grid.file"):
-    """Raise ValueError when the operator's virtual cells would not be the deck's cells:
-    gaps in the box (:func:`check_fills_box`) or cell sizes that vary along an axis."""
-    check_fills_box(cells, where)
-    spread = []
-    for axis, name in enumerate("xyz"):
-        widths = cells.sizes[:, axis]
-        spread.append((float(widths.max() / widths.min() - 1.0), name, widths))
-    worst = max(spread, key=lambda item: item[0])
-    if worst[0] > SIZE_TOLERANCE:
-        relative, name, widths = worst
-        raise ValueError(f"{where}: the cells of {cells.path.name} vary in size along {name} "
-                         f"({widths.min():.4g} to {widths.max():.4g} m): resim's conservative "
-                         "operator puts the faces between particles midway between their "
-                         "centres, so a thick cell next to a thin one would lose part of its "
-                         "rock to its neighbour (measured on models/grids/layered_box.grdecl: "
-                         "14 % less flow than the TPFA of the same cells). Only decks of "
-                         "uniform cells per axis are read for now")
+def _corner_box(corners):
+    """(lower, upper) (3,) [m] of the corners (M, 8, 3) of the used cells."""
+    flat = corners.reshape(-1, 3)
+    return flat.min(axis=0), flat.max(axis=0)
 
 
-def check_fills_box(cells, where="grid.file"):
-    """Raise ValueError when the active cells do not fill their bounding box (see the
-    module docstring: gaps would be bridged by the operator's virtual cells)."""
-    box = float(np.prod(cells.upper - cells.lower))
-    bulk = float(cells.points.volumes.sum())
-    if bulk < (1.0 - FILL_TOLERANCE) * box:
-        raise ValueError(f"{where}: the active cells of {cells.path.name} fill {bulk / box:.1%} "
-                         f"of their bounding box ({cells.excluded} cells inactive, pinched or "
-                         "of zero volume; faults leave gaps too): resim's conservative "
-                         "operator builds its cells in the model box and would connect the "
-                         "cells across those gaps. Only decks whose active cells fill their "
-                         "box are read for now (no faults, pinch-outs or inactive cells)")
-
-
-__all__ = ["GridCells", "read_grid_deck", "check_representable", "check_fills_box"]
+__all__ = ["GridCells", "grid_cloud", "pinch_thickness", "read_grid_deck", "well_cells"]

@@ -28,7 +28,7 @@ from ..meshless.generators import (DEFAULT_SMOOTHING_RATIO, inclusion_lattice, l
                                    perturbed_lattice)
 from .memory import (MEMORY_BASE, MEMORY_PER_PARTICLE, MEMORY_SHARE, check_memory,  # noqa: F401
                      machine_memory, particle_count)
-from .grid_deck import check_representable, read_grid_deck
+from .grid_deck import grid_cloud, read_grid_deck
 from .point_cloud import PointData, check_own_points, point_cloud
 from .units import unit_factor
 from .property_fields import (PERMEABILITY_TYPES, POROSITY_TYPES, ConstantField, InclusionField,
@@ -163,7 +163,7 @@ class ReservoirModel:
         if particles.points is not None:
             return point_cloud(particles, lower, upper)
         if self.grid is not None:
-            return point_cloud(replace(particles, points=self.grid.points), lower, upper)
+            return grid_cloud(self.grid, particles, lower, upper)
         inclusion = self.inclusion
         if inclusion is not None:
             return inclusion_lattice(lower, upper, particles.spacing, inclusion.centre,
@@ -236,7 +236,6 @@ def read_grid_model(data, path=None, text=""):
     factor = unit_factor(unit, "permeability", "grid.permeability_unit")
     base_dir = Path(path).parent if path is not None else Path.cwd()
     cells = read_grid_deck(base_dir / read_text(table, "file", "grid"), factor, unit)
-    check_representable(cells)
     geometry = Geometry(cells.lower, cells.upper)
     return ReservoirModel(geometry, None, None, None if path is None else Path(path), text,
                           read_text(data, "description", "", default=""), cells)

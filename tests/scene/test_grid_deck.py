@@ -1,6 +1,7 @@
 """Corner-point decks (GRDECL, read with xtgeo): the cells as particles with the deck's
-volumes, pore volumes and permeabilities; the uniform box against TPFA of the same cells;
-decks the operator cannot represent refused with the measured reason."""
+volumes, pore volumes and permeabilities; the operator on the grid's own faces against TPFA
+of the same cells on every shipped deck (unequal layers, pinch-outs, a fault); wells given
+by cells."""
 
 import importlib.util
 from pathlib import Path
@@ -8,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from resim.scene.grid_deck import read_grid_deck
+from resim.scene.grid_deck import pinch_thickness, read_grid_deck, well_cells
 from resim.scene.model import Particles, load_model
 from resim.scene.reader import load_case, loads_case
 from resim.scene.units import to_si
@@ -48,25 +49,74 @@ def test_the_cells_are_particles_with_the_decks_rock():
     assert rock.porosity[first] == pytest.approx(0.18 * 0.8, rel=1e-6)
 
 
-def test_the_uniform_box_agrees_with_tpfa_of_the_same_cells(comparison):
-    cells = read_grid_deck(GRIDS / "uniform_box.grdecl", MILLIDARCY)
+@pytest.mark.parametrize("deck, rate_tolerance, pressure_tolerance", [
+    ("uniform_box", 1e-3, 0.02),          # measured +3e-4, 0.006 bar
+    ("layered_box", 1e-3, 0.02),          # measured +3e-4, 0.006 bar (layers 0.5-4 m)
+    ("unfaulted_block", 1e-3, 0.2),       # measured +1e-4, 0.07 bar (pinch-out, PINCH)
+    ("faulted_block", 1e-2, 1.0),         # measured -2.6e-3, 0.29 bar (6 m throw, dip)
+])
+def test_the_decks_agree_with_tpfa_of_the_same_cells(comparison, deck, rate_tolerance,
+                                                      pressure_tolerance):
+    cells = read_grid_deck(GRIDS / f"{deck}.grdecl", MILLIDARCY)
     inlet, outlet = comparison.boundary_masks(cells)
     pressure, rate, _ = comparison.resim_solve(cells, inlet, outlet)
     reference, reference_rate, _ = comparison.tpfa_solve(cells, inlet, outlet)
-    assert rate == pytest.approx(reference_rate, rel=1e-3)            # measured 3e-4
-    assert np.abs(pressure - reference).max() < 0.02e5                # measured 0.006 bar
+    assert rate == pytest.approx(reference_rate, rel=rate_tolerance)
+    assert np.abs(pressure - reference).max() < pressure_tolerance * 1e5
 
 
-@pytest.mark.parametrize("deck, message", [
-    ("layered_box", r"vary in size along z \(0.5 to 4 m\)"),
-    ("unfaulted_block", r"fill 91.2% of their bounding box \(220 cells inactive"),
-    ("faulted_block", r"fill 44.9% of their bounding box"),
-])
-def test_decks_the_operator_cannot_represent_are_refused(deck, message, tmp_path):
+@pytest.mark.parametrize("deck", ["layered_box", "unfaulted_block", "faulted_block"])
+def test_decks_of_unequal_cells_pinch_outs_and_faults_are_read(deck, tmp_path):
     model = tmp_path / "m.toml"
     model.write_text(f'[grid]\nfile = "{GRIDS / deck}.grdecl"\n')
-    with pytest.raises(ValueError, match=message):
-        load_model(model)
+    cloud, rock = load_model(model).build(Particles())
+    assert cloud.faces is not None and cloud.n_particles == rock.porosity.size
+    assert np.array_equal(cloud.faces.volumes, cloud.volumes)
+
+
+def test_pinch_thickness_is_read_from_the_deck(tmp_path):
+    assert pinch_thickness(GRIDS / "faulted_block.grdecl") == 0.5
+    assert pinch_thickness(GRIDS / "layered_box.grdecl") == 0.0
+    (tmp_path / "default.grdecl").write_text("PINCH\n 1* NOGAP /\n")
+    assert pinch_thickness(tmp_path / "default.grdecl") == 0.001
+    (tmp_path / "bad.grdecl").write_text("PINCH\n thin /\n")
+    with pytest.raises(ValueError, match="bad.grdecl keyword PINCH: its threshold thickness "
+                                         "'thin' is not a number"):
+        pinch_thickness(tmp_path / "bad.grdecl")
+
+
+def test_a_well_by_cells_runs_through_their_centres():
+    cells = read_grid_deck(GRIDS / "unfaulted_block.grdecl", MILLIDARCY)
+    trajectory, particles = well_cells(cells, column=(5, 6), layers=(1, 6))
+    assert np.array_equal(cells.points.cell_index[particles],
+                          [[4, 5, k] for k in range(6)])
+    assert np.array_equal(trajectory[1:-1], cells.points.points[particles])
+    # from the top of the block (1500 m) to its bottom: 4 + 0.5 + 1.4375 + 3 + 2 + 4 m
+    # lower (the pinching layer 2 (1 - x / 400) m thick between x = 100 and 125 m)
+    assert trajectory[0].tolist() == pytest.approx([112.5, 137.5, -1500.0], abs=1e-12)
+    assert trajectory[-1].tolist() == pytest.approx([112.5, 137.5, -1514.9375], abs=1e-12)
+    across, along = well_cells(cells, ijk=[(3, 4, 2), (4, 4, 2), (5, 4, 2)])
+    assert across[0].tolist() == pytest.approx([50.0, 87.5, -1504.25], abs=1e-12)   # west face
+    assert across[-1].tolist() == pytest.approx([125.0, 87.5, -1504.25], abs=1e-12)  # east face
+    assert np.array_equal(cells.points.cell_index[along], [[2, 3, 1], [3, 3, 1], [4, 3, 1]])
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"column": (25, 1), "layers": (1, 2)}, (r"cell \(i, j, k\) = \(25, 1, 1\) is outside "
+                                             r"the grid of unfaulted_block.grdecl: i = 25 "
+                                             r"must be in 1 .. 24")),
+    ({"column": (16, 1), "layers": (1, 6)}, (r"cell \(i, j, k\) = \(16, 1, 3\) of "
+                                             r"unfaulted_block.grdecl is not active")),
+    ({"ijk": [(1, 1, 1), (1, 1, 1)]}, r"cell \(i, j, k\) = \(1, 1, 1\) is given twice"),
+    ({"column": (1, 1), "layers": (3, 2)}, r"must have k1 <= k2"),
+    ({"column": (1, 1)}, r"needs its layers \(k1, k2\)"),
+    ({"ijk": [(1, 1, 0.5)]}, r"cell 0 must be 3 whole numbers"),
+    ({}, r"give either a column"),
+])
+def test_bad_well_cells_are_refused(kwargs, message):
+    cells = read_grid_deck(GRIDS / "unfaulted_block.grdecl", MILLIDARCY)
+    with pytest.raises(ValueError, match="^injector: .*" + message):
+        well_cells(cells, where="injector", **kwargs)
 
 
 def test_bad_decks_name_the_file_and_keyword(tmp_path):

@@ -33,11 +33,11 @@ import scipy.sparse as sp
 
 from ..faces import virtual_faces
 from ..small_linalg import symmetric_inverse_small
-from ..reconstruction import face_stencils, gradient_coefficients
+from ..reconstruction import face_stencils, gradient_coefficients, stencil_mask
 from .base import Scheme
 from .face_fill import changed_faces, fill_faces, flux_positions, particle_terms
 from .face_patterns import diagonal_positions, flux_pattern, system_pattern
-from .pair_means import SMOOTH_CONTRAST, normalised_inverses, pair_contrast, tensor_pair_mean
+from .pair_means import SMOOTH_CONTRAST, face_pair_mean, normalised_inverses, pair_contrast
 
 
 @dataclass(frozen=True)
@@ -83,8 +83,9 @@ class ConservativeScheme(Scheme):
         self.boundary_areas = np.linalg.norm(self.faces.boundary_area_vectors(), axis=1)
         self.stencil = face_stencils(self.faces, n, cloud.points, cloud.axis_scale)
         offsets, neighbours, weights = self.stencil
+        self._regular = stencil_mask(self.faces, n)
         self._coefficients, deficient = gradient_coefficients(
-            cloud.points, offsets, neighbours, weights, np.ones(neighbours.size, dtype=np.bool_))
+            cloud.points, offsets, neighbours, weights, self._regular)
         if deficient.any():
             bad = np.flatnonzero(deficient)
             raise ValueError(f"particles {bad[:10].tolist()} have face neighbours in fewer than "
@@ -105,6 +106,8 @@ class ConservativeScheme(Scheme):
         self.fallback = np.zeros(n, bool)
         self._jump_cache = None
         self._last_fill = None
+        self._fractions = np.zeros(0) if self.faces.fractions is None else \
+            np.ascontiguousarray(self.faces.fractions, dtype=float)
 
     @property
     def side_area(self):
@@ -117,7 +120,7 @@ class ConservativeScheme(Scheme):
         tensor = np.ascontiguousarray(tensor, dtype=float)
         scales, inverses = normalised_inverses(tensor)
         return _two_point(self.cloud.points, self.faces.left, self.faces.right, self.faces.area,
-                          tensor, scales, inverses, self.cloud.interface)
+                          tensor, scales, inverses, self.cloud.interface, self._fractions)
 
     @classmethod
     def required_neighbours(cls, dimension):
@@ -167,7 +170,7 @@ class ConservativeScheme(Scheme):
                        faces.centroid, tensor, scales, inverses, self.cloud.interface, gradient,
                        jumps.smooth, jumps.side_weights, offsets, neighbours,
                        jumps.coefficients, self.flux_indptr, *self._flux_positions, last.data,
-                       last.tau)
+                       last.tau, self._fractions)
             last.tensor[...] = tensor
         except BaseException:
             self._last_fill = None            # half refilled: the next call fills everything
@@ -182,15 +185,16 @@ class ConservativeScheme(Scheme):
         offsets, neighbours, weights = self.stencil
         scales, inverses = normalised_inverses(field)
         interface = self.cloud.interface
-        mask = _compatible(offsets, neighbours, field, scales, inverses, interface)
+        mask = _compatible(offsets, neighbours, field, scales, inverses, interface) & \
+            self._regular
         coefficients = self._coefficients
-        if not mask.all():
+        if not np.array_equal(mask, self._regular):
             coefficients, _ = gradient_coefficients(self.cloud.points, offsets, neighbours,
                                                     weights, mask)
         jumps = _Jumps(coefficients,
                        _smooth_particles(offsets, neighbours, field, scales, inverses, interface),
                        _side_weight_table(self.faces.left, self.faces.right, field, scales,
-                                          inverses, interface))
+                                          inverses, interface, self._fractions))
         self._jump_cache = (material, jumps)
         return jumps
 
@@ -275,14 +279,15 @@ def _smooth_particles(offsets, neighbours, tensor, scales, inverses, interface):
 
 
 @numba.njit(cache=True)
-def _two_point(points, left, right, area, tensor, scales, inverses, interface):
-    """(F,) tau = A . M_s A / (A . r) of every face (M_s the pair tensor, not moved)."""
+def _two_point(points, left, right, area, tensor, scales, inverses, interface, fractions):
+    """(F,) tau = A . M_s A / (A . r) of every face (M_s the pair tensor, not moved;
+    ``fractions`` as in :func:`resim.meshless.schemes.face_fill.fill_faces`)."""
     d = points.shape[1]
     pair = np.empty((d, d))
     out = np.empty(left.shape[0])
     for f in range(left.shape[0]):
         a, b = left[f], right[f]
-        tensor_pair_mean(tensor, scales, inverses, interface, a, b, pair)
+        face_pair_mean(tensor, scales, inverses, interface, a, b, fractions, f, pair)
         quadratic = 0.0
         normal_distance = 0.0
         for u in range(d):
@@ -296,7 +301,7 @@ def _two_point(points, left, right, area, tensor, scales, inverses, interface):
 
 
 @numba.njit(cache=True)
-def _side_weight_table(left, right, tensor, scales, inverses, interface):
+def _side_weight_table(left, right, tensor, scales, inverses, interface, fractions):
     """(F, 2) weights of the two particles' gradients in every face, in halves: 1/2 each
     (1, 1), or only the one whose M is compatible with the face tensor when the other's is
     not (2, 0)."""
@@ -306,7 +311,7 @@ def _side_weight_table(left, right, tensor, scales, inverses, interface):
     pair_inverse = np.empty((d, d))
     for f in range(left.shape[0]):
         a, b = left[f], right[f]
-        tensor_pair_mean(tensor, scales, inverses, interface, a, b, pair)
+        face_pair_mean(tensor, scales, inverses, interface, a, b, fractions, f, pair)
         symmetric_inverse_small(pair, pair_inverse)
         ok_a = _face_contrast(tensor, scales, inverses, a, pair, pair_inverse) <= SMOOTH_CONTRAST
         ok_b = _face_contrast(tensor, scales, inverses, b, pair, pair_inverse) <= SMOOTH_CONTRAST

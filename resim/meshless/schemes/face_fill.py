@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 from .face_patterns import smallest_unsigned
-from .pair_means import normalised_inverse, tensor_pair_mean
+from .pair_means import face_pair_mean, normalised_inverse
 
 CENTROID_SHIFT_LIMIT = 0.5
 """Largest relative change (Frobenius) of a face tensor by its move to the centroid: a
@@ -120,11 +120,13 @@ def particle_terms(tensor, needed, offsets, neighbours, coefficients):
 @numba.njit(cache=True)
 def fill_faces(faces, points, left, right, area, centroid, tensor, scales, inverses, interface,
                gradient, smooth, side_weights, offsets, neighbours, coefficients, indptr,
-               position_indptr, positions, data, tau_out):
+               position_indptr, positions, data, tau_out, fractions):
     """Write the outflow coefficients of each of ``faces`` (k,) into its row of the flux
     matrix (``data``, rows ``indptr``; entry positions of :func:`flux_positions`) and its
     two-point coefficient into ``tau_out`` (F,); the other faces are left as they are.
-    ``side_weights`` (F, 2): the weights of the two gradients in halves (uint8)."""
+    ``side_weights`` (F, 2): the weights of the two gradients in halves (uint8).
+    ``fractions`` (F,) where each face cuts the segment between its particles, or empty
+    for faces midway (Voronoi): the pair tensor's weights and the point it is moved from."""
     d = points.shape[1]
     pair = np.empty((d, d))
     shift = np.empty((d, d))
@@ -133,7 +135,8 @@ def fill_faces(faces, points, left, right, area, centroid, tensor, scales, inver
     perp = np.empty(d)
     for f in faces:
         a, b = left[f], right[f]
-        tensor_pair_mean(tensor, scales, inverses, interface, a, b, pair)
+        face_pair_mean(tensor, scales, inverses, interface, a, b, fractions, f, pair)
+        t_face = 0.5 if fractions.shape[0] == 0 else fractions[f]
         if smooth[a] and smooth[b]:
             # move M_s to the face centroid with the mean gradient of M (written out here: a
             # call with this many arrays costs as much as the arithmetic)
@@ -143,7 +146,11 @@ def fill_faces(faces, points, left, right, area, centroid, tensor, scales, inver
                 for v in range(d):
                     value = 0.0
                     for c in range(d):
-                        offset = centroid[f, c] - 0.5 * (points[a, c] + points[b, c])
+                        if fractions.shape[0] == 0:
+                            offset = centroid[f, c] - 0.5 * (points[a, c] + points[b, c])
+                        else:
+                            offset = centroid[f, c] - (points[a, c] + t_face *
+                                                       (points[b, c] - points[a, c]))
                         value += 0.5 * (gradient[a, c, u, v] + gradient[b, c, u, v]) * offset
                     shift[u, v] = value
                     size += pair[u, v] * pair[u, v]

@@ -132,3 +132,51 @@ def _harmonic_mean(scales, inverses, i, j, out):
     for a in range(3):
         for b in range(3):
             out[a, b] *= 2.0 * scale
+
+
+@numba.njit(cache=True)
+def weighted_pair_mean(tensor, scales, inverses, interface, i, j, t, out):
+    """Pair tensor of particles i, j for a face at fraction t (0 < t < 1) of the segment from
+    i to j into ``out`` (d, d): :func:`tensor_pair_mean` with the face off the midpoint (a
+    grid's faces). Arithmetic ``(1 - t) M_I + t M_J`` (M where the face cuts the segment,
+    for a linear M), harmonic ``(t M_I^-1 + (1 - t) M_J^-1)^-1`` (the series of the two
+    half-segments, the two-point flux's sum of half-transmissibilities), blended by the pair
+    contrast alike; t = 1/2 gives :func:`tensor_pair_mean`'s values."""
+    d = tensor.shape[1]
+    if interface[i] or interface[j]:
+        tensor_pair_mean(tensor, scales, inverses, interface, i, j, out)
+        return
+    contrast = pair_contrast(tensor, scales, inverses, i, j)
+    if contrast <= SMOOTH_CONTRAST:
+        for a in range(d):
+            for b in range(d):
+                out[a, b] = (1.0 - t) * tensor[i, a, b] + t * tensor[j, a, b]
+        return
+    scale = max(scales[i], scales[j])
+    ri = t * scale / scales[i]
+    rj = (1.0 - t) * scale / scales[j]
+    work = np.empty((d, d))
+    for a in range(d):
+        for b in range(d):
+            work[a, b] = inverses[i, a, b] * ri + inverses[j, a, b] * rj
+    symmetric_inverse_small(work, out)
+    for a in range(d):
+        for b in range(d):
+            out[a, b] *= scale
+    if contrast < JUMP_CONTRAST:
+        weight = np.log(contrast / SMOOTH_CONTRAST) / np.log(JUMP_CONTRAST / SMOOTH_CONTRAST)
+        for a in range(d):
+            for b in range(d):
+                out[a, b] = weight * out[a, b] + (1.0 - weight) * \
+                    ((1.0 - t) * tensor[i, a, b] + t * tensor[j, a, b])
+
+
+@numba.njit(cache=True)
+def face_pair_mean(tensor, scales, inverses, interface, i, j, fractions, f, out):
+    """The pair tensor of face f between particles i and j: :func:`tensor_pair_mean` when
+    ``fractions`` is empty (Voronoi faces, midway), else :func:`weighted_pair_mean` at
+    ``fractions[f]``."""
+    if fractions.shape[0] == 0:
+        tensor_pair_mean(tensor, scales, inverses, interface, i, j, out)
+    else:
+        weighted_pair_mean(tensor, scales, inverses, interface, i, j, fractions[f], out)
