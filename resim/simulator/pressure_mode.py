@@ -6,7 +6,8 @@ import numpy as np
 
 from ..effects import StepLimit
 from .interrupts import NEVER, RunInterrupted
-from .pressure_update import update_pressure
+from .pressure_update import update_pressure, well_heads
+from .wells import well_pressures
 from .schedule import is_report_time
 
 
@@ -37,7 +38,9 @@ def run_pressure_only(setup, state, on_report, stops=NEVER):
         state.pressure = update.result.pressure
         _report(state, _pressure_report(update), on_report)
         return state
-    at_wells = np.array([w.pressure(state.pressure) for w in setup.wells])
+    lam_w, lam_o = setup.mobility.phases(state.saturation)
+    at_wells = well_pressures(setup.wells, state.pressure, lam_w + lam_o, None,
+                              well_heads(setup, lam_w, lam_o))
     _report(state, PressureReport(state.pressure, np.zeros(len(setup.wells)), at_wells, 0.0,
                                   [np.zeros(w.particles.size) for w in setup.wells]), on_report)
     end, every = setup.case.schedule.end, setup.case.schedule.report_every

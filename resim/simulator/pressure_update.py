@@ -228,8 +228,7 @@ def _conserve_volume(setup, terms, result, old_pressure, length):
     mobility = terms.total_mobility_at(result.factor)
     change = result.pressure - old_pressure
     weight = np.abs(change) + CORRECTION_SPREAD * np.abs(change).max() + 1e-300
-    bhp_response = sum(w.productivity(mobility, result.factor) *
-                       (w.weights @ weight[w.particles])
+    bhp_response = sum(_weighted_response(w, mobility, result.factor, weight)
                        for w, control in zip(setup.wells, result.controls)
                        if control == WellControl.BHP)
     inflow = result.well_rates.sum() + setup.face_inflow.sum()
@@ -239,6 +238,14 @@ def _conserve_volume(setup, terms, result, old_pressure, length):
                                                     mobility, result.factor, result.heads)
     scale = max(abs(inflow), float(np.abs(capacity * change).sum()), 1e-300)
     return (result.pressure - old_pressure) / length, float(abs(imbalance) / scale)
+
+
+def _weighted_response(well, mobility, factor, weight):
+    """d(rate)/d(eps) [m^3/(Pa s)] of a BHP well when its particles' pressures move by
+    eps weight (N,)."""
+    if well.by_drawdown:
+        return float(well.transmissibilities(mobility, factor) @ weight[well.particles])
+    return well.productivity(mobility, factor) * float(well.weights @ weight[well.particles])
 
 
 RATE_RESOLUTION = 1e-6
