@@ -37,7 +37,8 @@ TOP_LEVEL_KEYS = {"model", "description", "mode", "effects", "relperm", "fluid",
                   "boundary", "schedule", "particles", "numerics", "initial", *SECTION_KEYS}
 REQUIRED_TOP_LEVEL_KEYS = ("model", "relperm", "fluid", "particles")
 WELL_KEYS = {"name", "position", "type", "rate", "bhp", "bhp_limit", "radius", "skin",
-             "allow_crossflow", "top", "bottom", "trajectory", "datum", "status"}
+             "allow_crossflow", "top", "bottom", "trajectory", "datum", "status", "column",
+             "layers", "cells"}
 WELL_STATUSES = ("open", "shut")
 
 
@@ -158,7 +159,7 @@ def read_phase(table, where):
 def read_well(table, dimension, where):
     """:class:`~resim.scene.case.Well` of one [[wells]] entry."""
     check_keys(table, where, WELL_KEYS, required=("name", "type"))
-    if dimension == 2 or "trajectory" not in table:
+    if dimension == 2 or not {"trajectory", "column", "cells"} & set(table):
         check_keys(table, where, WELL_KEYS, required=("position",))
     lengths = (2, 3) if dimension == 3 else (dimension,)
     return Well(
@@ -169,6 +170,9 @@ def read_well(table, dimension, where):
         bottom=read_quantity(table, "bottom", "length", where, default=None),
         trajectory=read_trajectory(table, where),
         datum=read_quantity(table, "datum", "length", where, default=None),
+        column=read_cell_indices(table, "column", 2, where),
+        layers=read_cell_indices(table, "layers", 2, where),
+        cells=read_cell_list(table, where),
         type=WellType(read_choice(table, "type", tuple(WellType), where)),
         rate=read_quantity(table, "rate", "rate", where, default=None),
         bhp=read_quantity(table, "bhp", "pressure", where, default=None),
@@ -178,6 +182,37 @@ def read_well(table, dimension, where):
         allow_crossflow=read_flag(table, "allow_crossflow", where, default=False),
         status=read_choice(table, "status", WELL_STATUSES, where, default="open"),
     )
+
+
+def read_cell_indices(table, key, count, where):
+    """A tuple of ``count`` 1-based cell indices ``table[key]``, or None."""
+    values = table.get(key)
+    if values is None:
+        return None
+    if not isinstance(values, list) or len(values) != count or \
+            not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        raise ValueError(f"{where}.{key}: expected {count} whole numbers (1-based cell "
+                         f"indices), got {values!r}")
+    return tuple(values)
+
+
+def read_cell_list(table, where):
+    """((i, j, k), ...) of a well's ``cells``, or None."""
+    values = table.get("cells")
+    if values is None:
+        return None
+    if not isinstance(values, list) or not values:
+        raise ValueError(f"{where}.cells: expected a list of [i, j, k] cells (1-based), got "
+                         f"{values!r}")
+    return tuple(_cell(cell, f"{where}.cells[{n}]") for n, cell in enumerate(values))
+
+
+def _cell(cell, key):
+    if not isinstance(cell, list) or len(cell) != 3 or \
+            not all(isinstance(v, int) and not isinstance(v, bool) for v in cell):
+        raise ValueError(f"{key}: expected [i, j, k], three whole numbers (1-based), got "
+                         f"{cell!r}")
+    return tuple(cell)
 
 
 def read_trajectory(table, where):

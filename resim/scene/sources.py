@@ -46,7 +46,9 @@ class Well:
     completed interval, default the box's top and bottom), a vertical well; position
     (x, y, z), a vertical completion through the particle there only; or ``trajectory``
     (P, 3), a deviated or horizontal well along the polyline through those points (then no
-    position). ``datum`` [m]: the elevation z its BHP is referred to (3D; default the
+    position). In a corner-point grid model, by cell indices (1-based, as COMPDAT):
+    ``column`` (i, j) with ``layers`` (k1, k2), or ``cells`` a list of (i, j, k)
+    (:func:`resim.scene.grid_deck.well_cells`). ``datum`` [m]: the elevation z its BHP is referred to (3D; default the
     completion's shallowest point), the wellbore's hydrostatic head taken along it when
     gravity is on.
 
@@ -69,6 +71,9 @@ class Well:
     bottom: float | None = None
     trajectory: np.ndarray | None = None
     datum: float | None = None
+    column: tuple | None = None       # (i, j) of a grid model, with layers (k1, k2)
+    layers: tuple | None = None
+    cells: tuple | None = None        # ((i, j, k), ...) of a grid model
     status: str = "open"         # "shut": no flow until a schedule event opens it
 
     @property
@@ -116,7 +121,7 @@ class Well:
         if model.dimension == 3:
             self._validate_path(model, where)
             return
-        for key in ("top", "bottom", "trajectory", "datum"):
+        for key in ("top", "bottom", "trajectory", "datum", "column", "layers", "cells"):
             if getattr(self, key) is not None:
                 raise ValueError(f"{where}.{key}: only a well of a 3D model has a {key} (a 2D "
                                  "model's well is vertical through its thickness)")
@@ -131,6 +136,8 @@ class Well:
         class doc); P >= 2, except a point completion (position (x, y, z)): (1, 3)."""
         if self.trajectory is not None:
             return np.asarray(self.trajectory, dtype=float).reshape(-1, 3)
+        if self.by_cells:
+            return self.grid_completion(model)[0]
         position = np.asarray(self.position, dtype=float)
         if position.size == 3:
             return position.reshape(1, 3)
@@ -138,13 +145,36 @@ class Well:
         bottom = float(model.geometry.lower[2]) if self.bottom is None else self.bottom
         return np.array([[position[0], position[1], top], [position[0], position[1], bottom]])
 
+    @property
+    def by_cells(self):
+        """True for a well given by grid cell indices."""
+        return self.column is not None or self.layers is not None or self.cells is not None
+
+    def grid_completion(self, model, where="well"):
+        """(trajectory (C + 2, 3) [m], particles (C,)) of a well given by grid cells: through
+        the cells' centres (:func:`resim.scene.grid_deck.well_cells`)."""
+        from .grid_deck import well_cells
+
+        return well_cells(model.grid, self.column, self.layers, self.cells, where)
+
     def datum_elevation(self, model):
         """z [m] of the BHP datum of a 3D well: ``datum``, else its completion's top."""
         return float(self.completion(model)[:, 2].max()) if self.datum is None else self.datum
 
     def _validate_path(self, model, where):
         lower, upper = model.geometry.lower, model.geometry.upper
-        if self.trajectory is not None:
+        if self.by_cells:
+            others = [key for key in ("position", "top", "bottom", "trajectory")
+                      if getattr(self, key) is not None]
+            if others:
+                raise ValueError(f"{where}.{others[0]}: a well given by grid cells (column / "
+                                 "layers or cells) has no position, top, bottom or trajectory")
+            if getattr(model, "grid", None) is None:
+                raise ValueError(f"{where}: wells by cell indices (column, layers, cells) need "
+                                 "a corner-point grid model ([grid] file); give this model's "
+                                 "well a position or a trajectory")
+            self.grid_completion(model, where)
+        elif self.trajectory is not None:
             if self.position is not None or self.top is not None or self.bottom is not None:
                 raise ValueError(f"{where}.trajectory: a well along a trajectory has no position, "
                                  "top or bottom (give either position [+ top, bottom] or "

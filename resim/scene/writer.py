@@ -183,6 +183,9 @@ def well_table(well):
         "trajectory": None if well.trajectory is None else
         [quantities(point, "length") for point in np.asarray(well.trajectory, float)],
         "datum": quantity(well.datum, "length"),
+        "column": None if well.column is None else list(well.column),
+        "layers": None if well.layers is None else list(well.layers),
+        "cells": None if well.cells is None else [list(cell) for cell in well.cells],
         "rate": quantity(well.rate, "rate"), "bhp": quantity(well.bhp, "pressure"),
         "bhp_limit": quantity(well.bhp_limit, "pressure"),
         "radius": quantity(well.radius, "length"), "skin": float(well.skin),

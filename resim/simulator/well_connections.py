@@ -54,6 +54,9 @@ the middle)."""
 MAX_CALIBRATED_ASPECT = 8.0
 """Largest cell aspect ratio w_c / w_b measured directly (see the module doc)."""
 
+ASPECT_STEPS = 4
+"""Calibrated aspect ratios per octave (2^(1/4) apart) between 1/8 and 8."""
+
 
 @dataclass(frozen=True, eq=False)
 class Connections:
@@ -66,12 +69,17 @@ class Connections:
     indices: np.ndarray
 
 
-def well_connections(cloud, path, permeability, radius, skin, scheme, where="well", faces=None):
+def well_connections(cloud, path, permeability, radius, skin, scheme, where="well", faces=None,
+                     cells=None):
     """The :class:`Connections` of a well completed along ``path`` (P, 3) [m] in a 3D cloud
     (permeability (N, 3, 3) [m^2], radius r_w [m], skin [1], scheme: the operator's name;
     faces: its :class:`resim.meshless.faces.VirtualFaces`, or None). A point path (1, 3) is
-    a vertical completion through the one particle there."""
-    particles, lengths, points = trajectory_pieces(cloud, path, faces)
+    a vertical completion through the one particle there. ``cells`` (C,): the particles of a
+    well given by grid cells, whose path runs through their centres (:func:`cell_pieces`)."""
+    if cells is not None:
+        particles, lengths, points = cell_pieces(path, cells)
+    else:
+        particles, lengths, points = trajectory_pieces(cloud, path, faces)
     widths = particle_widths(cloud, particles, faces)
     indices = np.array([connection_index(permeability[p], length, width, radius, skin,
                                          cloud.smoothing_ratio, scheme, f"{where}, particle {p}")
@@ -112,6 +120,20 @@ def trajectory_pieces(cloud, path, faces=None):
     np.add.at(points, rows, middles * weight[:, None])
     points /= np.bincount(rows, weights=weight)[:, None]
     return particles.astype(np.int64), lengths, points
+
+
+def cell_pieces(path, cells):
+    """(particles (C,), projected lengths (C, 3) [m], points (C, 3) [m]) of a path (C + 2, 3)
+    from the first cell's outer face through the C cells' centres to the last one's outer
+    face (:func:`resim.scene.grid_deck.well_cells`): cell n takes the path from the midpoint
+    before its centre (the first: the outer face) to the midpoint after it (the last: the
+    outer face)."""
+    path = np.asarray(path, dtype=float)
+    centres = path[1:-1]
+    before = np.vstack([path[:1], 0.5 * (centres[:-1] + centres[1:])])
+    after = np.vstack([0.5 * (centres[:-1] + centres[1:]), path[-1:]])
+    lengths = np.abs(centres - before) + np.abs(after - centres)
+    return np.asarray(cells, dtype=np.int64), lengths, centres.copy()
 
 
 def particle_widths(cloud, particles, faces=None):
@@ -171,21 +193,24 @@ def connection_index(permeability, lengths, widths, radius, skin, smoothing_rati
 
 def plane_equivalent_radius(plane, aspect, smoothing_ratio, scheme):
     """r_e / w_b of a cell of widths (w_b, aspect w_b) with the permeability block plane
-    (2, 2) (only its anisotropy matters), measured (cached) and extended beyond
-    :data:`MAX_CALIBRATED_ASPECT` by Peaceman's law (module doc)."""
+    (2, 2) (only its anisotropy matters): measured (cached) at the aspects of a geometric
+    ladder of :data:`ASPECT_STEPS` per octave and interpolated between them in
+    ln(r_e / sqrt(1 + aspect^2)), which varies by < 1 % over the whole range; beyond
+    :data:`MAX_CALIBRATED_ASPECT`, Peaceman's law (module doc)."""
     scaled = plane / math.sqrt(float(np.linalg.det(plane)))
     ratio, angle = _anisotropy(scaled)
+    key = (scheme, round(smoothing_ratio, 6), round(ratio, 6), round(angle, 4))
     limited = min(max(aspect, 1.0 / MAX_CALIBRATED_ASPECT), MAX_CALIBRATED_ASPECT)
-    measured = unit_plane_radius(scheme, round(smoothing_ratio, 6), _rounded(limited),
-                                 round(ratio, 6), round(angle, 4))
-    if limited == aspect:
-        return measured
-    # Peaceman: r_e ~ sqrt(w_b^2 + w_c^2); in units of w_b, sqrt(1 + aspect^2)
-    return measured * math.sqrt(1.0 + aspect**2) / math.sqrt(1.0 + limited**2)
-
-
-def _rounded(value):
-    return float(f"{value:.4g}")
+    position = math.log2(limited) * ASPECT_STEPS
+    low = math.floor(position + 1e-9)
+    weight = position - low
+    values = []
+    for node in (low, low + 1) if weight > 1e-9 else (low,):
+        node_aspect = 2.0 ** (node / ASPECT_STEPS)
+        radius = unit_plane_radius(key[0], key[1], node_aspect, key[2], key[3])
+        values.append(math.log(radius / math.sqrt(1.0 + node_aspect**2)))
+    shape = values[0] if len(values) == 1 else (1 - weight) * values[0] + weight * values[1]
+    return math.exp(shape) * math.sqrt(1.0 + aspect**2)
 
 
 @lru_cache(maxsize=64)

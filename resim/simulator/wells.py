@@ -180,9 +180,13 @@ def place_wells(specs, cloud, permeability, thickness, scheme, model=None, gravi
 
 def _place_3d(spec, cloud, permeability, scheme, model, gravity, where, faces):
     """The :class:`PlacedWell` of a 3D well along its completion (module doc)."""
-    path = spec.completion(model)
+    cells = None
+    if spec.by_cells:
+        path, cells = spec.grid_completion(model, where)
+    else:
+        path = spec.completion(model)
     found = well_connections(cloud, path, permeability, spec.radius, spec.skin, scheme, where,
-                             faces)
+                             faces, cells)
     offsets = None
     if gravity is not None:
         datum = np.array([path[0, 0], path[0, 1], spec.datum_elevation(model)])

@@ -290,3 +290,91 @@ def test_3d_well_input_errors_name_the_key():
         error_of(base + 'position = ["5 m", "5 m"]\n'
                  'trajectory = [["5 m", "5 m", "5 m"], ["100 m", "5 m", "5 m"]]\n')
     assert "wells[0].position: missing required key" in error_of(base)
+
+
+# ---------------------------------------------------------------------------- grid cells
+
+GRID_SCENE = """
+description = "wells by cell indices"
+model = "{model}"
+effects = []
+[relperm]
+model = "corey"
+swc = 0.15
+sor = 0.2
+nw = 2.0
+no = 2.0
+[fluid.water]
+viscosity = "0.5 cP"
+[fluid.oil]
+viscosity = "2 cP"
+{wells}
+[schedule]
+end_pvi = 0.05
+report_every_pvi = 0.05
+[particles]
+{particles}
+[initial]
+water_saturation = 0.15
+pressure = "180 bar"
+"""
+
+GRID_WELLS = """
+[[wells]]
+name = "I1"
+type = "injector"
+column = [1, 1]
+layers = [1, 6]
+rate = "200 m3/day"
+bhp_limit = "400 bar"
+[[wells]]
+name = "P1"
+type = "producer"
+cells = [[24, 20, 2], [24, 20, 3]]
+bhp = "150 bar"
+"""
+
+
+def grid_case(wells=GRID_WELLS, model="models/uniform_box.toml", particles=""):
+    return loads_case(GRID_SCENE.format(model=ROOT / model, wells=wells, particles=particles),
+                      ROOT / "cases" / "scene.toml")
+
+
+def test_a_well_by_cell_indices_connects_exactly_those_cells(tmp_path):
+    from resim.simulator.setup import build_setup
+
+    case = grid_case()
+    setup = build_setup(case)
+    number = case.model.grid.number
+    injector, producer = setup.wells
+    assert injector.particles.tolist() == [number[0, 0, k] for k in range(6)]
+    assert producer.particles.tolist() == [number[23, 19, 1], number[23, 19, 2]]
+    # a vertical column of the uniform deck: each connection is its cell's 2 m along z
+    lengths = np.array([[0.0, 0.0, 2.0]] * 6)
+    for well in (injector, producer):
+        assert np.all(well.connection_indices > 0)
+    dataset = resim.run(case, tmp_path / "cells.nc")
+    rates = dataset["well_water_rate"].values + dataset["well_oil_rate"].values
+    assert np.abs(rates[-1].sum()) <= 1e-9 * np.abs(rates[-1]).max()
+    assert np.abs(dataset["water_volume_balance_relative"].values).max() <= 1e-10
+    from resim.simulator.well_connections import cell_pieces
+    path, _ = case.wells[0].grid_completion(case.model)
+    assert np.allclose(cell_pieces(path, injector.particles)[1], lengths, atol=1e-9)
+
+
+def test_wells_by_cell_indices_are_checked():
+    def error_of(wells, model=ROOT / "models/uniform_box.toml"):
+        with pytest.raises(ValueError) as error:
+            grid_case(wells, model, "" if "grid" in Path(model).read_text() else
+                      'spacing = "10 m"')
+        return str(error.value)
+
+    base = '[[wells]]\nname = "P"\ntype = "producer"\nbhp = "100 bar"\n'
+    assert "is outside the grid of uniform_box.grdecl: i = 30 must be in 1 .. 24" in \
+        error_of(base + "column = [30, 1]\nlayers = [1, 2]\n")
+    assert "wells[0].layers: expected 2 whole numbers" in \
+        error_of(base + "column = [3, 1]\nlayers = [1.5, 2]\n")
+    assert "wells[0].position: a well given by grid cells" in \
+        error_of(base + 'column = [3, 1]\nlayers = [1, 2]\nposition = ["5 m", "5 m"]\n')
+    assert "need a corner-point grid model" in \
+        error_of(base + "column = [3, 1]\nlayers = [1, 2]\n", ROOT / "models/layered_3d_410m.toml")
