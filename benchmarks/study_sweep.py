@@ -13,8 +13,12 @@ process four times (the first loads or compiles the numba kernels) before the st
 again after it; the mean of the two medians is "one member's time" t1 (their difference
 shows how much the load changed meanwhile). The study runs in a fresh directory on a
 LocalCluster started by the study (so its wall time includes starting the cluster and
-each worker's first run). Printed: t1, the ideal members * t1 / workers, the study wall
-time and its ratio to the ideal, the mean member wall time inside the workers, and the
+each worker's first run). The members differ (a 1 cP member takes fewer pressure
+updates than a 10 cP one), so "one member's time" is also taken as the mean solo time of a
+sample of the members (``--sample``, evenly spread over the design, each run warm in this
+process once before and once after the study): the ratio to that ideal is the engine's and
+the shared cores' cost alone. Printed: t1, the ideal members * t1 / workers, the study wall
+time and its ratio to the ideal (of both t1), the mean member wall time inside the workers, and the
 engine's overhead per member: (workers * study wall - sum of member walls) / members, the
 worker time not spent running members. Measure on an idle machine (``uptime``).
 """
@@ -60,11 +64,28 @@ def one_member_seconds(spacing, directory, repeat=3):
     return float(sorted(seconds[1:])[len(seconds[1:]) // 2])
 
 
+def sample_mean_seconds(members, count):
+    """Mean wall time [s] of a warm in-process run of ``count`` members evenly spread over
+    ``members`` (:class:`resim.study.members.Member` s), and their indices."""
+    from resim.simulator.run import run
+
+    chosen = sorted({round(k * (len(members) - 1) / max(count - 1, 1)) for k in range(count)})
+    seconds = []
+    with tempfile.TemporaryDirectory(prefix="resim-study-solo-") as directory:
+        for index in chosen:
+            started = time.perf_counter()
+            run(members[index].case, Path(directory) / f"solo_{index}.nc", overwrite=True)
+            seconds.append(time.perf_counter() - started)
+    return sum(seconds) / len(seconds), chosen
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--members", type=int, default=48)
     parser.add_argument("--spacing", type=float, default=20.0, help="particle spacing [m]")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--sample", type=int, default=8,
+                        help="members run solo for their mean time (0: only the base member)")
     args = parser.parse_args(argv)
     from resim.scene.reader import load_case
     from resim.study import study
@@ -74,12 +95,20 @@ def main(argv=None):
         before = one_member_seconds(args.spacing, directory)
         base = load_case(CASE)
         base.particles.spacing = args.spacing
+        solo_before = solo_after = None
+        if args.sample:
+            from resim.study.members import build_members
+
+            members = build_members(base, sweep_members(args.members), "solo", Path.cwd())
+            solo_before, chosen = sample_mean_seconds(members, args.sample)
         started = time.perf_counter()
         result = study(base, sweep_members(args.members), design="list",
                        output=Path(directory) / "sweep", name="sweep", workers=args.workers,
                        progress=False, retries=0)
         wall = time.perf_counter() - started
         after = one_member_seconds(args.spacing, directory)
+        if args.sample:
+            solo_after, _ = sample_mean_seconds(members, args.sample)
         t1 = 0.5 * (before + after)
         walls = [s["wall_seconds"] for s in result.statuses.values()]
         runs = [s.get("run_seconds", s["wall_seconds"]) for s in result.statuses.values()]
@@ -95,6 +124,12 @@ def main(argv=None):
               f"{sum(runs) / len(runs):.3f} s, first {walls[0]:.3f} s, median "
               f"{sorted(walls)[len(walls) // 2]:.3f} s); engine overhead {overhead:.3f} s "
               "per member")
+        if args.sample:
+            solo = 0.5 * (solo_before + solo_after)
+            solo_ideal = args.members * solo / args.workers
+            print(f"members' mean solo time {solo:.3f} s (members {chosen}: before "
+                  f"{solo_before:.3f} s, after {solo_after:.3f} s); ideal {solo_ideal:.2f} s; "
+                  f"study wall = {wall / solo_ideal:.3f} x that ideal")
     finally:
         shutil.rmtree(directory, ignore_errors=True)
 

@@ -30,8 +30,8 @@ SMOKE = {
     "output_cost.py": (["--spacing", "60", "--end-pvi", "0.2", "--report-every-pvi", "0.05",
                         "--repeat", "1"], "| output share | ms per record |"),
     "memory_peak.py": (["--side", "20"], "| first pressure update |"),
-    "study_sweep.py": (["--members", "2", "--spacing", "60", "--workers", "1"],
-                       "engine overhead"),
+    "study_sweep.py": (["--members", "2", "--spacing", "60", "--workers", "1", "--sample", "2"],
+                       "members' mean solo time"),
     "grid_vs_tpfa.py": (["--decks", "models/grids/uniform_box.grdecl"], "| uniform_box |"),
 }
 
