@@ -52,6 +52,12 @@ zero-area edges of pinched-out cells and of overlaps that only touch)."""
 _HIGH_SIDE = np.array([[1, 3, 5, 7], [2, 3, 6, 7]], dtype=np.int64)
 _LOW_SIDE = np.array([[0, 2, 4, 6], [0, 1, 4, 5]], dtype=np.int64)
 _MAX_VERTICES = 12
+MATCH_TOLERANCE = 1e-9
+"""A lateral connection whose overlap falls short of the larger of its two cells' faces by
+more than this fraction is across a throw (not regular)."""
+FACES_PER_CELL = 4
+"""Lateral connections per cell along an axis first made room for (a cell meets one cell
+of the next column, or a few across a fault); a deck with more is counted and redone."""
 
 
 def grid_faces(corners, pillars, number, points, volumes, bypass):
@@ -68,24 +74,33 @@ def grid_faces(corners, pillars, number, points, volumes, bypass):
     number = np.ascontiguousarray(number, dtype=np.int64)
     bypass = np.ascontiguousarray(bypass, dtype=np.bool_)
     n = points.shape[0]
-    pieces = [_vertical_faces(corners, number, bypass)]
+    vertical = _vertical_faces(corners, number, bypass)
+    pieces = [(*vertical, np.ones(vertical[0].size, dtype=np.bool_))]
     for axis in (0, 1):
-        pieces.append(_lateral_faces(corners, pillars, number, axis, _HIGH_SIDE[axis],
-                                     _LOW_SIDE[axis]))
+        capacity = int(FACES_PER_CELL * number.size)
+        while True:
+            found = _lateral_faces(corners, pillars, number, axis, _HIGH_SIDE[axis],
+                                   _LOW_SIDE[axis], capacity)
+            if found[0] <= capacity:
+                break
+            capacity = found[0]
+        pieces.append(found[1:])
     a = np.concatenate([p[0] for p in pieces])
     b = np.concatenate([p[1] for p in pieces])
     area = np.concatenate([p[2] for p in pieces])
     centroid = np.concatenate([p[3] for p in pieces])
+    matched = np.concatenate([p[4] for p in pieces])
     side_area, side_centroid = _boundary_pieces(corners, pillars, number, n)
     size = np.linalg.norm(area, axis=1)
     largest = max(float(size.max(initial=0.0)), float(side_area.max(initial=0.0)))
     keep = size > AREA_TOLERANCE * largest
-    a, b, area, centroid = a[keep], b[keep], area[keep], centroid[keep]
+    a, b, area, centroid, matched = a[keep], b[keep], area[keep], centroid[keep], matched[keep]
     swap = a > b
     left, right = np.where(swap, b, a), np.where(swap, a, b)
     area = np.where(swap[:, None], -area, area)
     order = np.lexsort((right, left))
     left, right, area, centroid = left[order], right[order], area[order], centroid[order]
+    matched = matched[order]
     r = points[right] - points[left]
     fractions = np.einsum("fa,fa->f", centroid - points[left], area) / \
         np.einsum("fa,fa->f", r, area)
@@ -94,7 +109,7 @@ def grid_faces(corners, pillars, number, points, volumes, bypass):
     side_centroid[tiny] = 0.0
     cell = np.empty((n, 3), dtype=np.int64)
     cell[number[number >= 0]] = np.argwhere(number >= 0)
-    regular = np.abs(cell[left] - cell[right]).sum(axis=1) == 1
+    regular = matched & (np.abs(cell[left] - cell[right]).sum(axis=1) == 1)
     index_type = index_dtype(n)
     faces = _with_sides(left.astype(index_type), right.astype(index_type), area, centroid,
                         np.ascontiguousarray(volumes, dtype=float), side_area, side_centroid)
@@ -230,23 +245,27 @@ def _mapped_polygon(s, z, m, pillars, p0i, p0j, p1i, p1j, area, centroid):
 
 
 @numba.njit(cache=True)
-def _lateral_faces(corners, pillars, number, axis, high, low):
-    """(a, b, area (F, 3) from a to b, centroid (F, 3)) of the connections of every active
-    cell a of column (i, j) with the active cells b of the next column along ``axis`` whose
-    faces on the shared pillars overlap a's (see the module docstring)."""
+def _lateral_faces(corners, pillars, number, axis, high, low, capacity):
+    """(F, a, b, area (F, 3) from a to b, centroid (F, 3), matched (F,)) of the F
+    connections (matched: the two cells' whole faces, no throw between them) of every
+    active cell a of column (i, j) with the active cells b of the next column along ``axis``
+    whose faces on the shared pillars overlap a's (module docstring). At most ``capacity``
+    are written: call again with capacity F when F exceeds it."""
     ni, nj, nk = number.shape
     di, dj = (1, 0) if axis == 0 else (0, 1)
-    capacity = 4 * ni * nj * nk
     a_out = np.empty(capacity, dtype=np.int64)
     b_out = np.empty(capacity, dtype=np.int64)
     area_out = np.empty((capacity, 3))
     centroid_out = np.empty((capacity, 3))
+    matched = np.empty(capacity, dtype=np.bool_)
     s = np.empty(_MAX_VERTICES)
     z = np.empty(_MAX_VERTICES)
     qs = np.empty(_MAX_VERTICES)
     qz = np.empty(_MAX_VERTICES)
     area = np.empty(3)
     centroid = np.empty(3)
+    qs_area = np.empty(3)
+    qs_centroid = np.empty(3)
     sign = 1.0 if axis == 0 else -1.0      # (pillar 1 - pillar 0) x up: +x, or -y
     f = 0
     for i in range(ni - di):
@@ -284,13 +303,28 @@ def _lateral_faces(corners, pillars, number, axis, high, low):
                                            centroid)
                     if size <= 0.0:
                         continue
+                    if f >= capacity:
+                        f += 1
+                        continue
                     a_out[f] = cell_a
                     b_out[f] = cell_b
+                    # the whole faces of both: a connection without a throw
+                    s[0], z[0], s[1], z[1] = 0.0, bottom0, 1.0, bottom1
+                    s[2], z[2], s[3], z[3] = 1.0, top1, 0.0, top0
+                    whole = _mapped_polygon(s, z, 4, pillars, p0i, p0j, p1i, p1j, qs_area,
+                                            qs_centroid)
+                    s[0], z[0], s[1], z[1] = 0.0, bbottom0, 1.0, bbottom1
+                    s[2], z[2], s[3], z[3] = 1.0, btop1, 0.0, btop0
+                    whole = max(whole, _mapped_polygon(s, z, 4, pillars, p0i, p0j, p1i, p1j,
+                                                       qs_area, qs_centroid))
+                    matched[f] = size >= (1.0 - MATCH_TOLERANCE) * whole
                     for u in range(3):
                         area_out[f, u] = sign * area[u]
                         centroid_out[f, u] = centroid[u]
                     f += 1
-    return a_out[:f], b_out[:f], area_out[:f], centroid_out[:f]
+    written = min(f, capacity)
+    return (f, a_out[:written], b_out[:written], area_out[:written], centroid_out[:written],
+            matched[:written])
 
 
 def _boundary_pieces(corners, pillars, number, n):

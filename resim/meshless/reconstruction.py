@@ -5,7 +5,8 @@ the gradient ``G_I = sum_K c_IK (p_K - p_I)`` minimises sum_K w_IK (p_K - p_I - 
 ``c_IK = B_I^-1 w_IK r_IK`` with ``B_I = sum_K w_IK r_IK r_IK^T``. It is exact for linear
 fields whenever the neighbours span the d directions. A ``mask`` (P,) leaves neighbours out
 (across a jump in the coefficient the field has a kink); a particle whose masked neighbours
-no longer span d directions keeps all of them.
+no longer span d directions keeps all of them (on a grid's faces: all those of its regular
+faces, :func:`stencil_mask`).
 """
 
 import numba
@@ -50,10 +51,49 @@ def stencil_mask(faces, n_particles):
                                 dtype=np.bool_)
 
 
+OPEN_SHARE = 0.01
+"""A grid cell whose regular neighbours miss a direction takes its other (fault, pinch-out)
+neighbours into its gradient when more than this share of its face area faces that way."""
+
+
+def grid_fallback(faces, stencil, points, regular):
+    """(Q,) the neighbours a grid cell falls back on when its masked ones do not span d
+    directions: its regular ones (``regular``, :func:`stencil_mask`), and all of them for a
+    cell whose regular ones miss a direction through which it has faces (a cell whose only
+    neighbours that way are across a fault). A direction without faces (the vertical of a
+    one-layer deck) is no flow direction: the cell's gradient there stays of least norm
+    (:func:`gradient_coefficients`), not one fitted to a neighbour across a fault."""
+    offsets, neighbours, weights = stencil
+    n, d = points.shape
+    _, deficient = gradient_coefficients(points, offsets, neighbours, weights, regular,
+                                         regular, False)
+    if not deficient.any():
+        return regular
+    rows = np.repeat(np.arange(n), np.diff(offsets))
+    r = points[neighbours] - points[rows]
+    moments = np.zeros((n, d, d))
+    np.add.at(moments, rows, (weights * regular)[:, None, None] * r[:, :, None] * r[:, None, :])
+    missing = np.linalg.eigh(moments[deficient])[1][:, :, 0]          # (D, d) least spanned
+    size = np.linalg.norm(faces.area, axis=1)
+    normals = np.zeros((n, d, d))
+    face_moment = faces.area[:, :, None] * faces.area[:, None, :] / size[:, None, None]
+    np.add.at(normals, faces.left, face_moment)
+    np.add.at(normals, faces.right, face_moment)
+    facing = np.einsum("ia,iab,ib->i", missing, normals[deficient], missing)
+    open_cells = np.zeros(n, dtype=np.bool_)
+    open_cells[deficient] = facing > OPEN_SHARE * np.trace(normals[deficient], axis1=1, axis2=2)
+    return regular | open_cells[rows]
+
+
 @numba.njit(cache=True)
-def gradient_coefficients(points, offsets, neighbours, weights, mask):
-    """(coefficients (Q, d), deficient (N,)): c_IK of the module docstring; ``deficient`` flags
-    the particles whose neighbours do not span d directions even unmasked."""
+def gradient_coefficients(points, offsets, neighbours, weights, mask, fallback, least_norm):
+    """(coefficients (Q, d), deficient (N,)): c_IK of the module docstring over the neighbours
+    of ``mask`` (Q,), or of ``fallback`` (Q,) (every neighbour on a Voronoi cloud, a grid's
+    regular ones) for a particle whose masked neighbours do not span d directions;
+    ``deficient`` flags the particles whose fallback neighbours do not span them either.
+    With ``least_norm`` those get the least-squares gradient of least norm over them (B_I's
+    pseudo-inverse: the gradient within the directions their neighbours span, none across,
+    as the one layer of a grid deck needs); without it, no gradient (zeros)."""
     n, d = points.shape
     coefficients = np.zeros((neighbours.shape[0], d))
     deficient = np.zeros(n, dtype=np.bool_)
@@ -62,11 +102,11 @@ def gradient_coefficients(points, offsets, neighbours, weights, mask):
     inverse = np.empty((d, d))
     r = np.empty(d)
     for i in range(n):
-        use_mask = True
+        use = mask
         for attempt in range(2):
             b[:, :] = 0.0
             for slot in range(offsets[i], offsets[i + 1]):
-                if use_mask and not mask[slot]:
+                if not use[slot]:
                     continue
                 k = neighbours[slot]
                 for a in range(d):
@@ -77,14 +117,16 @@ def gradient_coefficients(points, offsets, neighbours, weights, mask):
             work[:, :] = b
             if invert_in_place(work, inverse) < CONDITION_LIMIT:
                 break
-            if not use_mask:
+            if attempt == 1:
                 deficient[i] = True
                 break
-            use_mask = False
+            use = fallback
         if deficient[i]:
-            continue
+            if not least_norm:
+                continue
+            inverse[:, :] = np.linalg.pinv(b, rcond=1e-10)
         for slot in range(offsets[i], offsets[i + 1]):
-            if use_mask and not mask[slot]:
+            if not use[slot]:
                 continue
             k = neighbours[slot]
             for a in range(d):

@@ -50,7 +50,8 @@ cells are not a smooth neighbourhood: measured on the faulted block, the gradien
 the fault's neighbours in them turned the flow through the fault around, 0.52 times
 TPFA's flow). Measured against the TPFA of the same cells (``benchmarks/grid_vs_tpfa.py``,
 face-to-face flow): uniform box +0.03 %, layered box of 0.5-4 m layers +0.03 %, pinched-out
-block +0.01 %, faulted (and dipping) block -0.26 %. The differences that remain are the
+block +0.01 %, faulted (and dipping) block -0.17 %, a one-layer deck across a 2 m throw
+(half of the 4 m layer) +0.03 %. The differences that remain are the
 face tensors (arithmetic where the neighbours' permeabilities differ by less than 2:1,
 TPFA's are harmonic everywhere) and, on the dipping and faulted block, the operator's
 gradient correction of the non-K-orthogonal connections, which TPFA leaves out.

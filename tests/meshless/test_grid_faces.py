@@ -79,6 +79,16 @@ def test_pinched_out_cells_connect_the_layers_around_them_with_pinch(decks, tmp_
     assert closed.faces.n_faces == cells.faces.n_faces - 3 * 20
 
 
+def test_more_connections_than_room_made_are_counted_and_redone(decks, monkeypatch):
+    from resim.meshless import grid_faces
+
+    monkeypatch.setattr(grid_faces, "FACES_PER_CELL", 0.01)        # room for 28 of ~2500
+    again = read_grid_deck(GRIDS / "faulted_block.grdecl", 1.0)
+    for name in ("left", "right", "area", "centroid", "fractions", "regular"):
+        assert np.array_equal(getattr(again.faces, name), getattr(decks["faulted_block"].faces,
+                                                                   name))
+
+
 @pytest.mark.parametrize("deck", ["layered_box", "unfaulted_block", "faulted_block"])
 def test_the_operator_on_grid_faces_is_exact_for_linear_pressure(decks, deck):
     cells = decks[deck]

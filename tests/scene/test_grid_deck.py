@@ -53,7 +53,7 @@ def test_the_cells_are_particles_with_the_decks_rock():
     ("uniform_box", 1e-3, 0.02),          # measured +3e-4, 0.006 bar
     ("layered_box", 1e-3, 0.02),          # measured +3e-4, 0.006 bar (layers 0.5-4 m)
     ("unfaulted_block", 1e-3, 0.2),       # measured +1e-4, 0.07 bar (pinch-out, PINCH)
-    ("faulted_block", 1e-2, 1.0),         # measured -2.6e-3, 0.29 bar (6 m throw, dip)
+    ("faulted_block", 1e-2, 1.0),         # measured -1.6e-3, 0.30 bar (6 m throw, dip)
 ])
 def test_the_decks_agree_with_tpfa_of_the_same_cells(comparison, deck, rate_tolerance,
                                                       pressure_tolerance):
@@ -63,6 +63,27 @@ def test_the_decks_agree_with_tpfa_of_the_same_cells(comparison, deck, rate_tole
     reference, reference_rate, _ = comparison.tpfa_solve(cells, inlet, outlet)
     assert rate == pytest.approx(reference_rate, rel=rate_tolerance)
     assert np.abs(pressure - reference).max() < pressure_tolerance * 1e5
+
+
+def test_one_layer_across_a_partial_throw_agrees_with_tpfa(comparison, monkeypatch, tmp_path):
+    """One layer, 4 m thick, faulted by 2 m: the cells across the fault meet half face to half
+    face (index neighbours, not regular: no gradient through them) and every cell's
+    neighbours lie in the dipping layer (the gradient of least norm, within it)."""
+    spec = importlib.util.spec_from_file_location("generate", GRIDS / "generate_faulted_block.py")
+    generate = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(generate)
+    for name, value in (("SHAPE", (24, 20, 1)), ("THROW", 2.0), ("POROSITY", (0.22,)),
+                        ("NET_TO_GROSS", (0.9,)), ("PERMEABILITY", (200.0,))):
+        monkeypatch.setattr(generate, name, value)
+    (tmp_path / "one_layer.grdecl").write_text(generate.deck(faulted=True))
+    cells = read_grid_deck(tmp_path / "one_layer.grdecl", MILLIDARCY)
+    across = cells.points.cell_index[cells.faces.left][:, 0] == 11
+    assert not cells.faces.regular[across & (cells.faces.area[:, 0] != 0)].any()
+    inlet, outlet = comparison.boundary_masks(cells)
+    pressure, rate, _ = comparison.resim_solve(cells, inlet, outlet)
+    reference, reference_rate, _ = comparison.tpfa_solve(cells, inlet, outlet)
+    assert rate == pytest.approx(reference_rate, rel=1e-3)            # measured +3e-4
+    assert np.abs(pressure - reference).max() < 0.02e5                # measured 0.004 bar
 
 
 @pytest.mark.parametrize("deck", ["layered_box", "unfaulted_block", "faulted_block"])

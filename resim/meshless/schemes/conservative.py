@@ -33,7 +33,8 @@ import scipy.sparse as sp
 
 from ..faces import virtual_faces
 from ..small_linalg import symmetric_inverse_small
-from ..reconstruction import face_stencils, gradient_coefficients, stencil_mask
+from ..reconstruction import (face_stencils, gradient_coefficients, grid_fallback,
+                              stencil_mask)
 from .base import Scheme
 from .face_fill import changed_faces, fill_faces, flux_positions, particle_terms
 from .face_patterns import diagonal_positions, flux_pattern, system_pattern
@@ -84,9 +85,13 @@ class ConservativeScheme(Scheme):
         self.stencil = face_stencils(self.faces, n, cloud.points, cloud.axis_scale)
         offsets, neighbours, weights = self.stencil
         self._regular = stencil_mask(self.faces, n)
+        self._least_norm = self.faces.regular is not None    # a grid's faces
+        self._fallback = grid_fallback(self.faces, self.stencil, cloud.points, self._regular) \
+            if self._least_norm else self._regular
         self._coefficients, deficient = gradient_coefficients(
-            cloud.points, offsets, neighbours, weights, self._regular)
-        if deficient.any():
+            cloud.points, offsets, neighbours, weights, self._regular, self._fallback,
+            self._least_norm)
+        if deficient.any() and not self._least_norm:
             bad = np.flatnonzero(deficient)
             raise ValueError(f"particles {bad[:10].tolist()} have face neighbours in fewer than "
                              f"{cloud.dimension} directions (collinear or coplanar points), so "
@@ -190,7 +195,8 @@ class ConservativeScheme(Scheme):
         coefficients = self._coefficients
         if not np.array_equal(mask, self._regular):
             coefficients, _ = gradient_coefficients(self.cloud.points, offsets, neighbours,
-                                                    weights, mask)
+                                                    weights, mask, self._fallback,
+                                                    self._least_norm)
         jumps = _Jumps(coefficients,
                        _smooth_particles(offsets, neighbours, field, scales, inverses, interface),
                        _side_weight_table(self.faces.left, self.faces.right, field, scales,
