@@ -120,6 +120,13 @@ def test_a_well_by_cells_runs_through_their_centres():
     assert across[0].tolist() == pytest.approx([50.0, 87.5, -1504.25], abs=1e-12)   # west face
     assert across[-1].tolist() == pytest.approx([125.0, 87.5, -1504.25], abs=1e-12)  # east face
     assert np.array_equal(cells.points.cell_index[along], [[2, 3, 1], [3, 3, 1], [4, 3, 1]])
+    # east of the fault of the faulted block (6 m down, dipping 0.02): its top at x = 300 -
+    # 325 m is 1512 - 1512.5 m deep; the column's first cell starts at its centre, 1512.25 m
+    faulted = read_grid_deck(GRIDS / "faulted_block.grdecl", MILLIDARCY)
+    east, _ = well_cells(faulted, column=(13, 1), layers=(1, 6))
+    assert east[0].tolist() == pytest.approx([312.5, 12.5, -1512.25], abs=1e-12)
+    assert east[-1, 2] == pytest.approx(-(1512.25 + 4 + 0.5 + 2 * (1 - 312.5 / 400) + 9),
+                                        abs=1e-12)
 
 
 @pytest.mark.parametrize("kwargs, message", [
