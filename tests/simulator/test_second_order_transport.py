@@ -11,7 +11,10 @@ import resim
 from resim.fluids.mobility import PhaseMobility
 from resim.fluids.relperm import CoreyRelPerm
 from resim.meshless.schemes.conservative import ConservativeScheme
-from resim.simulator.transport.second_order import SecondOrderTransport
+from resim.simulator.transport.second_order import (
+    SecondOrderTransport,
+    compression_weights,
+)
 from resim.simulator.transport.stencil import pair_stencil
 from resim.simulator.transport.upwind import UpwindTransport
 
@@ -54,9 +57,10 @@ def uniform_flow(scheme, n):
     return matrix.sorted_indices(), inflow, outflow
 
 
-def advect(spacing, order, jitter=0.0, cfl=0.9, end_time=END_TIME):
+def advect(spacing, order, jitter=0.0, cfl=0.9, end_time=END_TIME, compression=True):
     """(points, saturation, pore volume, water in the domain over time) after advecting the
-    profile to ``end_time`` with the transport of ``order``."""
+    profile to ``end_time`` with the transport of ``order`` (``compression`` False: the
+    reconstruction's superbee weight set to zero, van Leer's limiter alone)."""
     cloud, scheme = channel(spacing, jitter)
     n = cloud.n_particles
     flux, inflow, outflow = uniform_flow(scheme, n)
@@ -68,6 +72,8 @@ def advect(spacing, order, jitter=0.0, cfl=0.9, end_time=END_TIME):
     if order == 2:
         transport = SecondOrderTransport(transport, pair_stencil(scheme, cloud.points), flux,
                                          mobility)
+        if not compression:
+            transport.weights[:] = 0.0
     x = cloud.points[:, 0]
     saturation = profile(x, 0.0)
     rate = transport.advection_rates.max()
@@ -97,18 +103,46 @@ def fitted_rate(spacings, errors):
 SPACINGS = (1 / 50, 1 / 100, 1 / 200)
 
 
-def test_order_two_converges_at_rate_above_1_7_on_a_smooth_profile():
-    # measured: order 2 rate 1.92 (L1 3.8e-3, 1.0e-3, 2.7e-4), order 1 rate 0.96
-    errors = {order: [l1_error(*advect(h, order)[:3]) for h in SPACINGS] for order in (1, 2)}
+def test_order_two_takes_the_first_order_step():
+    # one MUSCL-Hancock stage per step at the first-order CFL limit
+    cloud, scheme = channel(1 / 20)
+    flux, inflow, outflow = uniform_flow(scheme, cloud.n_particles)
+    mobility = PhaseMobility(LINEAR, MU, MU)
+    base = UpwindTransport(flux, inflow, inflow, outflow, scheme.volumes.copy(), None,
+                           mobility.max_fractional_flow_derivative, np.zeros(cloud.n_particles),
+                           None, False)
+    transport = SecondOrderTransport(base, pair_stencil(scheme, cloud.points), flux, mobility)
+    assert transport.cfl_factor == base.cfl_factor == 1.0
+    np.testing.assert_array_equal(transport.advection_rates, base.advection_rates)
+
+
+def test_compression_weight_is_one_for_a_linear_fractional_flow_only():
+    linear = compression_weights(PhaseMobility(LINEAR, MU, MU).fractional_flow_table)
+    assert linear.min() > 1.0 - 1e-6        # round-off of the table's differences: 1.5e-9
+    corey = compression_weights(PhaseMobility(CoreyRelPerm(SWC, SOR, 2.0, 2.0), 1e-3, 5e-3)
+                                .fractional_flow_table)
+    # zero but in a narrow band about the inflection point (measured: 5.0 % of the points)
+    assert np.mean(corey > 0.0) < 0.06 and corey[0] == corey[-1] == 0.0
+
+
+@pytest.mark.parametrize("compression", [True, False])
+def test_order_two_converges_at_rate_above_1_7_on_a_smooth_profile(compression):
+    # measured at cfl 0.9: f_w linear, so superbee (compression): rate 2.00, L1 9.7e-4,
+    # 2.4e-4, 6.1e-5; van Leer alone: rate 2.01, L1 2.6e-4, 6.4e-5, 1.6e-5; order 1: rate
+    # 0.96, L1 4.3e-3, 2.2e-3, 1.1e-3
+    errors = {order: [l1_error(*advect(h, order, compression=compression)[:3])
+                      for h in SPACINGS] for order in (1, 2)}
     assert fitted_rate(SPACINGS, errors[2]) >= 1.7
     assert 0.9 < fitted_rate(SPACINGS, errors[1]) < 1.1  # upwinding: first order
-    assert errors[2][-1] < 0.3 * errors[1][-1]          # measured 0.24
+    assert errors[2][-1] < 0.1 * errors[1][-1]          # measured 0.055 and 0.014
 
 
+@pytest.mark.parametrize("compression", [True, False])
 @pytest.mark.parametrize("jitter", [0.0, 0.3])
-def test_order_two_stays_in_bounds_and_conserves_water_to_round_off(jitter):
+def test_order_two_stays_in_bounds_and_conserves_water_to_round_off(jitter, compression):
     # a sharp front (the limiters' work) on a lattice and on a jittered cloud
-    points, saturation, pore, water = advect(1 / 80, 2, jitter, end_time=0.25)
+    _, saturation, _, water = advect(1 / 80, 2, jitter, end_time=0.25,
+                                     compression=compression)
     assert saturation.min() >= SWC - 1e-14 and saturation.max() <= 1 - SOR + 1e-14
     assert np.abs(water - water[0]).max() <= 1e-13 * water[0]
 
@@ -167,6 +201,6 @@ def buckley_leverett_l1(order, spacing=2.0, report_pvi=0.25):
 
 def test_order_two_halves_the_buckley_leverett_error_at_the_shipped_spacing():
     first, second = buckley_leverett_l1(1), buckley_leverett_l1(2)
-    # measured at 2 m: 4.94e-3 and 2.34e-3 (ratio 2.11)
-    assert second < 0.5 * first
-    assert second < 2.6e-3
+    # measured at 2 m: 4.94e-3 and 1.63e-3 (ratio 3.03)
+    assert second < 0.4 * first
+    assert second < 2e-3

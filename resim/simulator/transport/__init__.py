@@ -50,4 +50,4 @@ def build_transport(setup, flux, external, expansion, pressure, factor, saturati
     return SecondOrderTransport(base, setup.stencil, flux, setup.mobility)
 
 
-__all__ = ["build_transport", "UpwindTransport", "PhaseTransport", "SecondOrderTransport"]
+__all__ = ["PhaseTransport", "SecondOrderTransport", "UpwindTransport", "build_transport"]

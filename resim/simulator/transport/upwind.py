@@ -35,12 +35,15 @@ import scipy.sparse as sp
 from ...fluids.tables import table_lookup
 from .base import Transport, TransportStep
 
-IMPLICIT_GAIN = 8.0
+IMPLICIT_GAIN = 16.0
 """Explicit step gain sought by the local implicit step (see module docstring)."""
 
-IMPLICIT_LIMIT = 0.01
+IMPLICIT_LIMIT = 0.02
 """Largest fraction of the particles updated implicitly (at least 16 particles; particles
-whose rates tie, to :data:`TIE_TOLERANCE`, are all in the set or all out of it)."""
+whose rates tie, to :data:`TIE_TOLERANCE`, are all in the set or all out of it). With the
+gain, the quarter five-spot at 120 x 120 takes 3052 steps to 1 PVI (6129 with 8 and 1 %);
+a larger implicit set smears the fronts reaching the producer (the piston-like sweep at
+10 m with order 2 breaks through at 0.683 PVI with 5 %, 0.696 with 2 %)."""
 
 TIE_TOLERANCE = 1e-9
 """Relative difference of two CFL rates below which they count as equal."""
@@ -58,8 +61,10 @@ class UpwindTransport(Transport):
         self.table = fraction_table
         rates = cfl_rates(self.operator, max_fractional_flow_derivative)
         self.implicit = np.zeros(0, dtype=np.int64)
+        self.ordered = True
         if local_implicit:
             self.implicit = implicit_set(rates, pressure)
+            self.ordered = upwind_ordered(self.implicit, self.operator.inflow)
             rates = rates.copy()
             rates[self.implicit] = 0.0
         self.advection_rates = rates
@@ -71,7 +76,8 @@ class UpwindTransport(Transport):
         implicit particles (the fluxes leaving them carry those), as is the saturation the
         expansion term used."""
         fraction = fraction.copy()
-        new = advance(self.operator, saturation, fraction, dt, self.implicit, self.table)
+        new = advance(self.operator, saturation, fraction, dt, self.implicit, self.table,
+                      self.ordered)
         used = saturation
         if self.implicit.size:
             used = saturation.copy()
@@ -143,27 +149,64 @@ def implicit_set(rate, pressure):
     return candidates[np.argsort(-pressure[candidates], kind="stable")]
 
 
-def advance(operator, saturation, fractional_flow, dt, implicit=None, table=None):
+def advance(operator, saturation, fractional_flow, dt, implicit=None, table=None,
+            ordered=False):
     """Saturation (N,) after one upwind step dt [s] with f = f_w(S) (N,).
 
     With ``implicit`` particles (and the f_w ``table``), those are updated by
     backward Euler first; ``fractional_flow`` is overwritten there with their
-    new values, which every flux leaving them carries. Returns the saturation.
+    new values, which every flux leaving them carries (``ordered``: the implicit particles
+    come in upwind order, one sweep is exact). Returns the saturation.
     """
     new_implicit = None
     if implicit is not None and implicit.size:
-        new_implicit = _implicit_update(implicit, operator, saturation, fractional_flow, dt, table)
-    change = operator.inflow @ fractional_flow + operator.water_source \
-        - operator.outflow * fractional_flow
-    if operator.expansion is not None:
-        change = change - operator.expansion * saturation
-    updated = saturation + dt * change / operator.pore_volume
+        new_implicit = _implicit_update(implicit, operator, saturation, fractional_flow, dt,
+                                        table, ordered)
+    inflow = operator.inflow
+    updated = np.empty(saturation.size)
+    expansion = operator.expansion
+    explicit_update(inflow.indptr, inflow.indices, inflow.data, saturation, fractional_flow,
+                    operator.water_source, operator.outflow, operator.pore_volume,
+                    expansion if expansion is not None else np.zeros(0), dt, updated)
     if new_implicit is not None:
         updated[implicit] = new_implicit
     return updated
 
 
-def _implicit_update(implicit, operator, saturation, fractional_flow, dt, table):
+def upwind_ordered(implicit, inflow):
+    """True if every implicit particle (in the order given) receives from implicit
+    particles earlier in that order only: one Gauss-Seidel sweep is then exact."""
+    position = np.full(inflow.shape[0], -1, dtype=np.int64)
+    position[implicit] = np.arange(implicit.size)
+    return bool(_upwind_ordered(implicit, inflow.indptr, inflow.indices, inflow.data, position))
+
+
+@numba.njit(cache=True)
+def _upwind_ordered(implicit, indptr, indices, data, position):
+    for k in range(implicit.shape[0]):
+        i = implicit[k]
+        for slot in range(indptr[i], indptr[i + 1]):
+            if data[slot] > 0.0 and position[indices[slot]] >= k:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
+def explicit_update(indptr, indices, data, saturation, fraction, water_source, outflow,
+                    pore_volume, expansion, dt, out):
+    """out = S + dt / PV (inflow @ f + w - outflow f - expansion S) (expansion (N,), or (0,)
+    for none): the explicit upwind step of the module docstring."""
+    compressible = expansion.shape[0] > 0
+    for i in range(saturation.shape[0]):
+        change = water_source[i] - outflow[i] * fraction[i]
+        for slot in range(indptr[i], indptr[i + 1]):
+            change += data[slot] * fraction[indices[slot]]
+        if compressible:
+            change -= expansion[i] * saturation[i]
+        out[i] = saturation[i] + dt * change / pore_volume[i]
+
+
+def _implicit_update(implicit, operator, saturation, fractional_flow, dt, table, ordered):
     inflow = operator.inflow
     values = np.empty(implicit.size)
     expansion = operator.expansion if operator.expansion is not None else \
@@ -172,41 +215,69 @@ def _implicit_update(implicit, operator, saturation, fractional_flow, dt, table)
     low, high = (0.0, 1.0) if operator.expansion is not None else (table[0][0], table[0][-1])
     implicit_sweeps(implicit, inflow.indptr, inflow.indices, inflow.data, saturation,
                     fractional_flow, operator.outflow, operator.water_source,
-                    operator.pore_volume, dt, table[0], table[1], values, expansion, low, high)
+                    operator.pore_volume, dt, table[0], table[1], values, expansion, low, high,
+                    1 if ordered else MAX_SWEEPS)
     return values
+
+
+MAX_SWEEPS = 50
+"""Gauss-Seidel sweeps over implicit particles whose upwind graph has cycles."""
 
 
 @numba.njit(cache=True)
 def implicit_sweeps(implicit, indptr, indices, data, saturation, fraction, outflow,
                     water_source, pore_volume, dt, table_s, table_f, values, expansion,
-                    lowest, highest):
+                    lowest, highest, sweeps):
     """Backward-Euler saturations of the implicit particles (into values, and f into fraction).
 
     Solves PV (S - S_old)/dt + outflow f(S) + expansion S = water_source + sum_J inflow_IJ f_J
-    by bisection on [lowest, highest] for each implicit particle, sweeping in the given order until
-    no value changes by more than 1e-15.
+    on [lowest, highest] for each implicit particle (:func:`implicit_root`), sweeping in
+    the given order up to ``sweeps`` times, until no value changes by more than 1e-15.
     """
-    for sweep in range(50):
+    for sweep in range(sweeps):
         largest = 0.0
         for k in range(implicit.shape[0]):
             i = implicit[k]
             entering = water_source[i]
             for slot in range(indptr[i], indptr[i + 1]):
                 entering += data[slot] * fraction[indices[slot]]
-            low, high = lowest, highest
-            scale = pore_volume[i] / dt
-            for _ in range(60):
-                middle = 0.5 * (low + high)
-                residual = scale * (middle - saturation[i]) + expansion[i] * middle + \
-                    outflow[i] * table_lookup(middle, table_s, table_f) - entering
-                if residual > 0.0:
-                    high = middle
-                else:
-                    low = middle
-            value = 0.5 * (low + high)
+            value = implicit_root(saturation[i], pore_volume[i] / dt, expansion[i], outflow[i],
+                                  entering, table_s, table_f, lowest, highest)
             if sweep > 0:
                 largest = max(largest, abs(value - values[k]))
             values[k] = value
             fraction[i] = table_lookup(value, table_s, table_f)
         if sweep > 0 and largest <= 1e-15:
             break
+
+
+@numba.njit(cache=True)
+def implicit_root(old, scale, expansion, outflow, entering, table_s, table_f, lowest, highest):
+    """The root in [lowest, highest] of r(S) = scale (S - old) + expansion S + outflow f(S)
+    - entering, f the table (K,) interpolated linearly and held beyond its ends: r is
+    piecewise linear and increasing, so a bisection over the table's points finds the piece
+    of the root and the root is solved there exactly, from the piece's start (the nearer end
+    when r has no root in [lowest, highest]; the start itself when r vanishes there)."""
+    n = table_s.shape[0]
+    slope = scale + expansion
+    constant = entering + scale * old
+    # r at the table's points: slope s_k + outflow f_k - constant
+    if slope * table_s[0] + outflow * table_f[0] - constant > 0.0:
+        start, end, f_start, gradient = lowest, table_s[0], table_f[0], 0.0
+    elif slope * table_s[n - 1] + outflow * table_f[n - 1] - constant <= 0.0:
+        start, end, f_start, gradient = table_s[n - 1], highest, table_f[n - 1], 0.0
+    else:
+        low, high = 0, n - 1           # r(s_low) <= 0 < r(s_high)
+        while high - low > 1:
+            middle = (low + high) // 2
+            if slope * table_s[middle] + outflow * table_f[middle] - constant > 0.0:
+                high = middle
+            else:
+                low = middle
+        start, end, f_start = table_s[low], table_s[high], table_f[low]
+        gradient = (table_f[high] - table_f[low]) / (end - start)
+    denominator = slope + outflow * gradient
+    residual = slope * start + outflow * f_start - constant     # r(start) <= 0 but at lowest
+    value = start - residual / denominator if denominator > 0.0 else start
+    value = min(max(value, start), end)
+    return min(max(value, lowest), highest)
