@@ -37,7 +37,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 import xarray as xr
 
-from ..constants import SECONDS_PER_DAY
+from . import time_axis
 from .guard import check_output_path
 from .layout import COORDINATE_NAMES
 from .netcdf import describe, open_results
@@ -117,7 +117,7 @@ def _run_dataset(dataset_or_path):
             raise ValueError(f"{path} is not a resim run file: {error}") from None
         dataset = open_results(path)
         where = str(path)
-    complete = np.isfinite(dataset["time"].values)
+    complete = np.isfinite(time_axis.seconds(dataset))
     if not complete.any():
         raise ValueError(f"{where} holds no records to export")
     return dataset.isel(time=np.flatnonzero(complete))
@@ -165,7 +165,7 @@ def _frames(dataset):
     codes = {INJECTOR: 1, PRODUCER: 0, None: -1}
     well_static = {"well_number": np.array(placed, dtype=np.int32),
                    "injector": np.array([codes[sites[i].kind] for i in placed], dtype=np.int32)}
-    return _Frames(dataset["time"].values / SECONDS_PER_DAY, points, static, fields,
+    return _Frames(time_axis.days(dataset), points, static, fields,
                    well_points, [sites[i].name for i in placed], well_fields, well_static,
                    unplaced)
 

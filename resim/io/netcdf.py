@@ -8,6 +8,10 @@ File layout (HDF5-based NetCDF-4 written with h5netcdf; read with :func:`open_re
   ``particle`` (as many as the cloud has dimensions; named by every per-particle variable's
   CF ``coordinates`` attribute) and ``well`` (names, strings). The time units are ``"s"``,
   not ``"seconds since start"``, which xarray's CF decoder rejects (its reference is no date);
+  a run with a start date has CF time instead, ``"seconds since 2027-01-01 00:00:00"``
+  (calendar ``proleptic_gregorian``, on ``time`` and ``step_time``; the global attribute
+  ``start_date``), which xarray decodes to datetimes; the stored values are the same seconds
+  (:mod:`resim.io.time_axis` reads either as seconds);
 * static per-particle variables from :data:`STATIC_VARIABLES` (volume, porosity, ...);
 * one variable per entry of :data:`RECORD_VARIABLES`, each with ``time`` first;
 * the per-step well series (:mod:`resim.io.well_series`): one row per transport step on the
@@ -109,7 +113,9 @@ class TimeSeriesWriter:
     ``overwrite=True``; continue one with :meth:`reopen`. Whether a path may be written at
     all is the caller's decision (:mod:`resim.io.guard`). ``write_every`` [s]: how long
     appended records may wait in memory (0: each is written at once; see the module
-    docstring).
+    docstring). ``time_units``: CF units of ``time`` and ``step_time`` ("seconds since
+    2027-01-01 00:00:00", calendar proleptic_gregorian: xarray decodes them to datetimes;
+    the stored values are seconds since the start either way), default "s".
 
     Errors of the file system (no room, the file deleted or replaced, permission, damage)
     raise :class:`resim.io.guard.OutputError`, never pass silently; a reader holding the
@@ -118,7 +124,8 @@ class TimeSeriesWriter:
     """
 
     def __init__(self, path, particle_positions, well_names, global_attrs=None,
-                 particle_attrs=None, overwrite=False, variable_attrs=None, write_every=0.0):
+                 particle_attrs=None, overwrite=False, variable_attrs=None, write_every=0.0,
+                 time_units=None):
         positions = check_positions(particle_positions)
         names = check_well_names(well_names)
         statics = check_particle_attrs(particle_attrs or {}, positions.shape[0])
@@ -132,7 +139,7 @@ class TimeSeriesWriter:
         with writing(path, "creating"):
             create_file(path, positions, names, statics,
                         {"resim_output_version": FORMAT_VERSION, "run_status": STATUS_RUNNING,
-                         **attrs}, extra)
+                         **attrs}, extra, time_units)
         self._set_layout(path, positions.shape[0], len(names), 0, 0, write_every)
 
     @classmethod

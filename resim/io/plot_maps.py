@@ -16,7 +16,8 @@ from matplotlib import patheffects, ticker
 from matplotlib.figure import Figure
 from matplotlib.tri import Triangulation
 
-from ..constants import PASCAL_PER_BAR, SECONDS_PER_DAY
+from ..constants import PASCAL_PER_BAR
+from . import time_axis
 from .run_info import INJECTOR, PRODUCER, saturation_range, vertical_axis, well_sites
 
 MAP_FIELDS = {
@@ -211,7 +212,7 @@ def _middle_layer(z):
 
 
 def _time_title(dataset, record):
-    days = dataset["time"].values[record] / SECONDS_PER_DAY
+    days = time_axis.days(dataset)[record]
     title = f"t = {days:.0f} d" if days >= 100 else f"t = {days:.3g} d"
     if "pvi" in dataset and np.isfinite(dataset["pvi"].values[record]):
         title += f", PVI = {dataset['pvi'].values[record]:.2f}"

@@ -26,6 +26,7 @@ import xarray as xr
 from matplotlib.figure import Figure
 
 from ..constants import PASCAL_PER_BAR, SECONDS_PER_DAY
+from . import time_axis
 from .netcdf import open_results
 from .plot_maps import MAP_FIELDS, plot_map
 from .run_info import INJECTOR, well_sites
@@ -46,7 +47,7 @@ def plot_results(path_or_dataset, output_dir, times=None):
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     records = _map_records(dataset, times)
-    labels = _time_labels(dataset["time"].values[records] / SECONDS_PER_DAY)
+    labels = _time_labels(time_axis.days(dataset)[records])
     paths = []
     for name in MAP_FIELDS:
         if name in dataset:
@@ -73,7 +74,7 @@ def _map_records(dataset, times):
         raise ValueError("the results hold no records to plot")
     if times is None:
         return sorted({0, n_records // 2, n_records - 1})
-    record_times = dataset["time"].values
+    record_times = time_axis.seconds(dataset)
     times = np.atleast_1d(np.asarray(times, dtype=float))
     if not np.isfinite(times).all():
         raise ValueError(f"times must be finite report times in seconds; got {times.tolist()}")
@@ -219,7 +220,7 @@ PRODUCTION_FIGURES = {
 
 
 def _days(dataset):
-    return dataset["time"].values / SECONDS_PER_DAY
+    return time_axis.days(dataset)
 
 
 def _values(dataset, name):

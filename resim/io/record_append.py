@@ -39,6 +39,8 @@ from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, RATE_SIGN, RECORD_VARIABLE
                      count_complete)
 from .well_series import STEP_DIMENSION, STEP_TIME, STEP_VARIABLES
 
+CALENDAR = "proleptic_gregorian"
+"""The CF calendar of a run's time with a start date."""
 RAW_CHUNK_CACHE = 0
 """Bytes of HDF5's raw-data chunk cache (``rdcc_nbytes``) of a file opened to append."""
 
@@ -152,10 +154,12 @@ def _memory_type(dtype):
     return _MEMORY_TYPES[dtype]
 
 
-def create_file(path, positions, names, statics, attrs, extra):
+def create_file(path, positions, names, statics, attrs, extra, time_units=None):
     """A new run file at ``path`` without records: particle positions (N, d) [m], well names
     (W,), static per-particle arrays, global attributes (strings) and more attributes of
-    record variables (name -> dict); every record and step variable is created empty."""
+    record variables (name -> dict); every record and step variable is created empty.
+    ``time_units``: CF units of ``time`` and ``step_time`` (with the calendar
+    :data:`CALENDAR`), or None ("s")."""
     n_particles, dimension = positions.shape
     with h5netcdf.File(path, "w") as f:
         f.dimensions = {"time": None, "particle": n_particles, "well": len(names),
@@ -163,6 +167,9 @@ def create_file(path, positions, names, statics, attrs, extra):
         f.attrs.update({"Conventions": "CF-1.8", "rate_sign_convention": RATE_SIGN, **attrs})
         time = _create_variable(f, "time", TIME_SPEC, dimension, fillvalue=np.nan)
         time.attrs["axis"] = "T"
+        calendar_time = {} if time_units is None else {"units": time_units,
+                                                       "calendar": CALENDAR}
+        time.attrs.update(calendar_time)
         _create_variable(f, "well", WELL_SPEC, dimension)[:] = np.array(names, dtype=object)
         for axis, column in zip(COORDINATE_NAMES, positions.T):
             _create_variable(f, axis, coordinate_spec(axis), dimension)[:] = column
@@ -177,6 +184,8 @@ def create_file(path, positions, names, statics, attrs, extra):
                                         fillvalue=None if spec.is_integer else np.nan)
             if name != STEP_TIME:
                 variable.attrs["coordinates"] = STEP_TIME
+            else:
+                variable.attrs.update(calendar_time)
         f.flush()
 
 

@@ -21,6 +21,7 @@ from typing import NamedTuple
 import h5py
 import numpy as np
 
+from . import time_axis
 from .layout import RATE_SIGN, VariableSpec
 
 STEP_DIMENSION = "well_step"
@@ -123,7 +124,7 @@ def step_water_cut(dataset, well=None):
         cuts = cuts[:, names.index(str(well))]
     else:
         raise ValueError(f"breakthrough: no well {well!r}; the wells are {names}")
-    times = np.asarray(dataset[STEP_TIME].values, dtype=float)
+    times = time_axis.seconds(dataset, STEP_TIME)
     kept = np.isfinite(times)
     return (np.concatenate(([0.0], times[kept])),
             np.concatenate(([0.0], np.asarray(dataset["step_pvi"].values, dtype=float)[kept])),

@@ -61,7 +61,7 @@ class Numerics:
     step fraction of the stable step; saturation_change: largest |dSw| between pressure
     updates at any particle; mobility_change: largest relative change of the total mobility
     between them, in the pore-volume weighted mean or as a well's rate feels it (None: no
-    limit; see resim.simulator.stepper.mobility_change); pressure_interval [s]: longest
+    limit; see resim.simulator.update_rules.mobility_change); pressure_interval [s]: longest
     time between them (None = no limit);
     linear_solver: a name in resim.pressure.linear_solvers.SOLVERS; min_step, max_step [s];
     transport: "local-implicit" (default: the few particles that limit the explicit step,

@@ -38,6 +38,8 @@ class Interval:
     start_state: object = None   # the State the update was solved at (a restart's start)
     well_flows: list = None      # per well its connection flows (C,) [m^3/s], summing to
                                  # well_rates (resim.simulator.wells.connection_flows)
+    wells: tuple = ()            # the PlacedWells in force over the interval (after the
+                                 # well events before it: resim.simulator.events)
 
     def pressure_at(self, time):
         """(N,) [Pa] the pressure at ``time`` [s]: p_n + (t - t_n) dp/dt in a time-dependent
@@ -74,6 +76,7 @@ def build_interval(setup, state, update):
                         update.correction)
     interval.oil_injection_rate = float((external[1] - external[0]).sum())
     interval.well_flows = update.flows
+    interval.wells = setup.wells
     if pressure_rate is not None:
         interval.end_time = state.time + update.length
         interval.start_pressure = state.pressure.copy()

@@ -5,9 +5,12 @@ every report time; :func:`state_from_record` rebuilds the :class:`State` a resta
 from. Rates in records are positive for production.
 """
 
+from dataclasses import replace
+
 import numpy as np
 
 from .. import __version__
+from ..scene.dates import cf_time_units
 from ..scene.writer import case_to_toml
 from ..effects import STEP_LIMIT_CODES
 from ..io.well_series import STEP_TIME, empty_rows
@@ -42,8 +45,12 @@ def record(setup, state, interval):
     """The output record (dict of arrays) of the state at a report time.
 
     interval: the :class:`resim.simulator.interval.Interval` the stepper just built (or a
-    pressure-only report, whose ``transport`` is None).
+    pressure-only report, whose ``transport`` is None); its ``wells`` are those in force
+    (after the well events before it).
     """
+    wells = getattr(interval, "wells", None)
+    if wells and wells is not setup.wells:
+        setup = replace(setup, wells=wells)
     fraction = setup.fractional_flow(state.saturation)
     rates, bhp, flows = interval.well_rates, interval.well_bhp, interval.well_flows
     if setup.effects.time_dependent and interval.transport is not None:
@@ -288,4 +295,18 @@ def global_attributes(case, setup):
         "terms": ",".join(setup.effects.terms),
         "n_particles": int(setup.cloud.n_particles),
         "Conventions": "CF-1.8",
+        **({} if case.schedule.start_date is None else {"start_date": start_date_text(case)}),
     }
+
+
+def start_date_text(case):
+    """The ``start_date`` attribute of the case's run file (ISO text), or None."""
+    start = case.schedule.start_date
+    return None if start is None else start.isoformat(sep=" ")
+
+
+def time_units(case):
+    """The CF units of the output's ``time`` and ``step_time`` (seconds since the schedule's
+    start date, decoded to datetimes by xarray), or None: seconds since the start ("s")."""
+    start = case.schedule.start_date
+    return None if start is None else cf_time_units(start)

@@ -22,6 +22,7 @@ record retraces its interval and reproduces the continuous run, to the pressure 
 tolerance), and :class:`RunInterrupted` says where it stopped.
 """
 
+import json
 import logging
 import os
 import tempfile
@@ -34,17 +35,21 @@ from ..constants import SECONDS_PER_DAY
 from ..io.guard import OutputError, OutputLock, check_output_path
 from ..io.netcdf import (FORMAT_VERSION, STATUS_COMPLETE, WRITE_EVERY, TimeSeriesWriter,
                          describe, open_results, read_last_state, set_attributes)
+from ..io.time_axis import file_start_date
 from ..io.well_series import read_rows
 from ..pressure.threads import limited_blas
 from ..scene.case import Case
 from ..scene.reader import load_case
 from . import stepper
+from .events import EventTimeline
 from .fingerprint import differences, encode, run_fingerprint
 from .interrupts import RunInterrupted, stop_requests
 from .pressure_mode import run_pressure_only
 from .pressure_update import check_pressure_datum
 from .records import (WellSteps, global_attributes, interval_state_from_record, record,
-                      state_from_record, static_arrays, variable_attributes)
+                      start_date_text, state_from_record, static_arrays, time_units,
+                      variable_attributes)
+from .run_checks import check_record
 from .schedule import pvi
 from .setup import build_setup
 from .state import initial_state
@@ -106,11 +111,14 @@ def _run_to_file(case, path, restart, overwrite, progress):
                          "again instead")
     check_output_path(path, input_files(case))
     setup = build_setup(case)
+    timeline = EventTimeline(setup)
+    timeline.check_datum()
     fingerprint = run_fingerprint(case, setup)
     with OutputLock(path, case.name):
-        written, controls = None, ControlLog(setup.wells)
+        written, controls = None, ControlLog(setup.wells, timeline)
         if restart:
             state, writer, written = _restart(setup, path, fingerprint)
+            state.events_fired = timeline.count_at(state.time)   # those before are in force
             if writer is None:
                 return _finished_summary(setup, state, started)
             controls.add(read_rows(path, until=state.time))
@@ -124,14 +132,14 @@ def _run_to_file(case, path, restart, overwrite, progress):
             writer = TimeSeriesWriter(path, setup.cloud.points, [w.name for w in setup.wells],
                                       attrs, static_arrays(setup), overwrite=True,
                                       variable_attrs=variable_attributes(),
-                                      write_every=WRITE_EVERY)
+                                      write_every=WRITE_EVERY, time_units=time_units(case))
             creating = clock.perf_counter() - creating
         timers = stepper.Timers(well_steps=WellSteps(setup, start_time=state.time))
-        recorder = _Recorder(setup, writer, timers, controls)
+        recorder = _Recorder(setup, writer, timers, controls, timeline)
         state = _advance(setup, state, recorder, timers, progress, path, written)
         closing = clock.perf_counter()
         writer.close()
-        set_attributes(path, run_status=STATUS_COMPLETE)
+        set_attributes(path, run_status=STATUS_COMPLETE, **recorder.events_attribute(state))
         # the output's share: every record and row, the file's creation and its last write
         timers.output += creating + clock.perf_counter() - closing
     summary = RunSummary(state.steps, state.pressure_solves, state.reports, timers.pressure,
@@ -140,7 +148,9 @@ def _run_to_file(case, path, restart, overwrite, progress):
                          setup.system.conservative,
                          tuple(setup.effects.names), tuple(setup.effects.terms),
                          dict(state.limit_counts), state.nonlinear_iterations,
-                         well_limits=controls.limits(state.time))
+                         well_limits=controls.limits(state.time),
+                         events=tuple(event.text(case.schedule.start_date) for event in
+                                      timeline.fired_before(state.events_fired)))
     if progress:
         print(summary.text())
     return summary
@@ -162,7 +172,7 @@ def _advance(setup, state, recorder, timers, progress, path, written=None):
             try:
                 return stepper.run_intervals(setup, state, recorder, timers, stops=stops,
                                              progress=None if bar is None else bar.update_to,
-                                             written=written)
+                                             written=written, timeline=recorder.timeline)
             finally:
                 if bar is not None:
                     bar.close()
@@ -172,7 +182,8 @@ def _advance(setup, state, recorder, timers, progress, path, written=None):
         stop.last_record_time = writer.last_time
         stop.pvi = pvi(setup, stop.state)
         set_attributes(path, run_status=f"stopped by {stop.signal_name} at t = "
-                                        f"{stop.state.time:.9g} s")
+                                        f"{stop.state.time:.9g} s",
+                       **recorder.events_attribute(stop.state))
         raise
     except BaseException as error:
         reason = f"{type(error).__name__}: {error}".splitlines()[0][:500]
@@ -181,7 +192,8 @@ def _advance(setup, state, recorder, timers, progress, path, written=None):
         except OutputError:
             pass
         try:
-            set_attributes(path, delays=(0.1,), run_status=f"failed: {reason}")
+            set_attributes(path, delays=(0.1,), run_status=f"failed: {reason}",
+                           **recorder.events_attribute())
         except (OutputError, OSError, ValueError):
             pass            # the file is gone or cannot take it: the error says why
         raise
@@ -246,6 +258,9 @@ def _restart(setup, path, fingerprint):
         raise RestartError(f"restart: {path} is a run of another case: it differs from this "
                            f"case in its {', '.join(fixed)}; restart only continues the same "
                            "case")
+    if file_start_date(path) != start_date_text(setup.case):
+        raise RestartError(f"restart: {path} counts its time from start_date "
+                           f"{file_start_date(path)}, the case from {start_date_text(setup.case)}")
     if free:
         log.info("restart: %s changed since %s was written; continuing with the new values",
                  " and ".join(free), path)
@@ -332,11 +347,13 @@ def _collect_paths(value, found, seen):
 
 class _Recorder:
     """Writes one record per report time with the well series rows of the steps before it
-    (the ``on_report`` callback of the stepper); the rows go to the :class:`ControlLog`
-    ``controls`` too."""
+    (the ``on_report`` callback of the stepper) and checks it
+    (:func:`~resim.simulator.run_checks.check_record`, after it is written); the rows go to
+    the :class:`ControlLog` ``controls`` too. ``timeline``: the run's well events."""
 
-    def __init__(self, setup, writer, timers, controls):
+    def __init__(self, setup, writer, timers, controls, timeline):
         self.setup, self.writer, self.timers, self.controls = setup, writer, timers, controls
+        self.timeline, self.events_fired = timeline, 0
         self.max_balance = 0.0
 
     def __call__(self, state, interval):
@@ -346,7 +363,19 @@ class _Recorder:
         steps = self.timers.well_steps.take()
         self.controls.add(steps)
         self.writer.append(state.time, values, steps)
+        self.events_fired = state.events_fired
         self.timers.output += clock.perf_counter() - start
+        check_record(values, state.time, [w.name for w in self.setup.wells])
+
+    def events_attribute(self, state=None):
+        """{"events": JSON list of the events fired by ``state`` (default: by the last
+        record)} for the file's attributes; {} when the schedule has none."""
+        if not len(self.timeline):
+            return {}
+        count = self.events_fired if state is None else state.events_fired
+        start = self.setup.case.schedule.start_date
+        return {"events": json.dumps([event.record(start) for event in
+                                      self.timeline.fired_before(count)])}
 
 
 def _progress_bar(setup, state):

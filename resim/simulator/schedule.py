@@ -2,10 +2,14 @@
 
 A schedule gives its end and report cadence in time [s] or in pore volumes injected
 (PVI); report times are hit exactly (a transport sub-step is shortened to land on them).
+Report times in time are a fixed interval (``report_every``), a list (``report_times``,
+the scene's report dates) or calendar months counted from the start date
+(``report_months``: month k is always counted from the start, :mod:`resim.scene.dates`).
 """
 
 import numpy as np
 
+from ..scene.dates import month_seconds
 from .errors import SimulationError
 
 REPORT_TOLERANCE = 1e-9
@@ -22,6 +26,35 @@ def is_report_time(time, every):
     return abs(time / every - np.rint(time / every)) < REPORT_TOLERANCE
 
 
+AVERAGE_MONTH = 2629800.0
+"""[s] 30.4375 days: a first guess of the calendar month a time falls in."""
+
+
+def next_time_report(schedule, time):
+    """[s] the first report time of the schedule in time after ``time`` [s] (inf: none is
+    left, or its reports are in PVI)."""
+    if schedule.report_every:
+        return next_report_time(time, schedule.report_every)
+    if schedule.report_times:
+        times = np.asarray(schedule.report_times, dtype=float)
+        k = np.searchsorted(times, time + REPORT_TOLERANCE * max(abs(time), 1.0), side="right")
+        return float(times[k]) if k < times.size else np.inf
+    if schedule.report_months:
+        every, start = schedule.report_months, schedule.start_date
+        k = max(int(time / (every * AVERAGE_MONTH)) - 1, 0)
+        while month_seconds(start, k * every) <= time + REPORT_TOLERANCE * max(abs(time), 1.0):
+            k += 1
+        return month_seconds(start, k * every)
+    return np.inf
+
+
+def next_event_time(schedule, time):
+    """[s] the first well event time after ``time`` [s] (inf: none)."""
+    later = [event.time for event in schedule.events
+             if event.time > time + REPORT_TOLERANCE * max(abs(time), 1.0)]
+    return min(later, default=np.inf)
+
+
 def pvi(setup, state):
     """Pore volumes of water injected."""
     return state.water_injected / setup.total_pore_volume
@@ -36,8 +69,9 @@ def next_target(setup, state, injection_rate, after=None):
     schedule = setup.case.schedule
     after = state.time if after is None else max(after, state.time)
     candidates = []
-    if schedule.report_every:
-        candidates.append((next_report_time(after, schedule.report_every), False))
+    report = next_time_report(schedule, after)
+    if np.isfinite(report):
+        candidates.append((report, False))
     if schedule.report_every_pvi and injection_rate > 0:
         current = pvi(setup, state)
         written = current + (after - state.time) * injection_rate / setup.total_pore_volume
@@ -78,13 +112,11 @@ changes of 1e-4 Pa on pressures of 1e7 Pa, below what float64 resolves in its ba
 
 def pressure_step_length(setup, time):
     """Backward-Euler step [s] of a time-dependent pressure update at ``time`` [s]: the
-    pressure interval, cut at the next report time and the end (reports in PVI stop the
-    transport earlier)."""
+    pressure interval, cut at the next report time, event time and the end (reports in PVI
+    stop the transport earlier)."""
     schedule = setup.case.schedule
     length = setup.case.numerics.pressure_interval
-    gap = np.inf
-    if schedule.report_every:
-        gap = next_report_time(time, schedule.report_every) - time
+    gap = min(next_time_report(schedule, time), next_event_time(schedule, time)) - time
     if schedule.end:
         gap = min(gap, schedule.end - time)
     if gap <= length:

@@ -2,15 +2,16 @@
 
 Everything that changes while a run advances lives here, so that a retried interval is
 undone by restoring a copy: time, saturation, pressure (the state of a time-dependent run,
-the upwind directions of the phase form), the well controls, the cumulative volumes and
-the work counters. Arrays are (N,) per particle or (W,) per well; volumes in m^3.
+the upwind directions of the phase form), the well controls, the number of well event times
+passed, the cumulative volumes and the work counters. Arrays are (N,) per particle or (W,)
+per well; volumes in m^3.
 """
 
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .wells import initial_controls
+from .events import own_control
 
 
 @dataclass
@@ -34,6 +35,7 @@ class State:
     reports: int = 0
     conservation_error: float = 0.0       # largest relative global imbalance so far
     limit_counts: dict = field(default_factory=dict)
+    events_fired: int = 0                 # well event times passed (resim.simulator.events)
 
     def copy(self):
         """A deep copy (arrays and the limit counts are not shared)."""
@@ -52,9 +54,11 @@ class State:
 
 
 def initial_state(setup):
-    """The state at time 0: the initial saturation, the wells' first controls, and the initial
-    pressure of a time-dependent run (None otherwise)."""
+    """The state at time 0: the initial saturation, the wells' first controls (their own:
+    rate, BHP, or shut as the scene starts them), and the initial pressure of a
+    time-dependent run (None otherwise)."""
     n_wells = len(setup.wells)
     pressure = None if setup.initial_pressure is None else setup.initial_pressure.copy()
-    return State(0.0, setup.initial_saturation.copy(), initial_controls(setup.wells),
+    controls = np.array([own_control(well.spec) for well in setup.wells], dtype=np.int64)
+    return State(0.0, setup.initial_saturation.copy(), controls,
                  np.zeros(n_wells), np.zeros(n_wells), pressure)

@@ -4,10 +4,14 @@ One *interval* starts with a pressure update at the current saturation
 (:mod:`resim.simulator.pressure_update`), fixes the fluxes and the transport
 (:mod:`resim.simulator.interval`) and then advances the saturation by explicit sub-steps
 under the step limit of every active effect, until the total mobility has changed by more
-than ``numerics.mobility_change`` (:func:`mobility_change`: relative, in the pore-volume
-weighted mean or as a well's rate feels it) or the saturation by more than
-``numerics.saturation_change`` at a particle since the update, or
+than ``numerics.mobility_change`` (:func:`~resim.simulator.update_rules.mobility_change`:
+relative, in the pore-volume weighted mean or as a well's rate feels it) or the saturation
+by more than ``numerics.saturation_change`` at a particle since the update, or
 ``numerics.pressure_interval`` has passed.
+
+Well events (:mod:`resim.simulator.events`) end an interval: the step before one lands on
+its time, the events there are applied and the next pressure update has the new wells (a
+report at that time follows the update, so it shows the wells after the events).
 
 Reports force nothing: a report (or the end) that falls inside a sub-step is taken by a
 second, shorter step from the same state to the report time with the same fluxes; the run
@@ -37,10 +41,14 @@ import numpy as np
 from ..effects import StepLimit
 from ..pressure.linear_solvers import LinearSolverError
 from .errors import SimulationError
+from .events import EventTimeline
+from .freed_memory import release_freed_memory
 from .interrupts import NEVER, RunInterrupted
 from .interval import build_interval, step_limit
 from .pressure_update import update_pressure
-from .schedule import end_time, next_target
+from .run_checks import check_wells
+from .schedule import REPORT_TOLERANCE, end_time, next_target
+from .update_rules import update_due
 from .wells import phase_rates
 
 log = logging.getLogger("resim")
@@ -59,36 +67,16 @@ class Timers:
     well_steps: object = None
 
 
-def _release_freed_memory():
-    """Hand the memory the last update freed back to the system (glibc keeps freed blocks
-    and the peak crept up by them from update to update); nothing where libc has no
-    malloc_trim."""
-    if _MALLOC_TRIM is not None:
-        _MALLOC_TRIM(0)
-
-
-def _malloc_trim():
-    import ctypes
-    import ctypes.util
-
-    try:
-        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim
-    except (OSError, AttributeError):
-        return None
-
-
-_MALLOC_TRIM = _malloc_trim()
-
-
 def pressure_interval(setup, state, consistent=False):
     """Update the pressure at the state and return the next :class:`Interval`; writes the
     update's work counters, the controls it settled on and (when the pressure is not a
     time-dependent state) the pressure into ``state``."""
     start_state = state.copy()
-    _release_freed_memory()
+    release_freed_memory()
     update = update_pressure(setup, state, consistent)
     interval = build_interval(setup, state, update)
     interval.start_state = start_state
+    check_wells(interval.wells, interval.well_rates, interval.well_bhp, state.time)
     state.pressure_solves += update.solves
     state.nonlinear_iterations += update.nonlinear_iterations
     state.step_nonlinear_iterations = update.step_nonlinear_iterations
@@ -99,7 +87,8 @@ def pressure_interval(setup, state, consistent=False):
     return interval
 
 
-def run_intervals(setup, state, on_report, timers, progress=None, stops=NEVER, written=None):
+def run_intervals(setup, state, on_report, timers, progress=None, stops=NEVER, written=None,
+                  timeline=None):
     """Run from ``state`` to the end, calling ``on_report(state, interval)`` at each report;
     returns the state at the end.
 
@@ -108,11 +97,14 @@ def run_intervals(setup, state, on_report, timers, progress=None, stops=NEVER, w
     its ``interval`` (the pressure there, for a time-dependent run, at the state's time).
     written: a restart's time of its last record [s]: ``state`` is the start of that
     record's interval, retraced without writing the reports up to it.
+    timeline: the :class:`~resim.simulator.events.EventTimeline` of the case's well events
+    (default: made here); the state's ``events_fired`` says how many are in force.
     """
+    timeline = EventTimeline(setup) if timeline is None else timeline
     try:
         if setup.effects.time_dependent:
-            return _run_intervals(setup, state, on_report, timers, progress, stops)
-        return _run_free(setup, state, on_report, timers, progress, stops, written)
+            return _run_intervals(setup, state, on_report, timers, progress, stops, timeline)
+        return _run_free(setup, state, on_report, timers, progress, stops, written, timeline)
     except RunInterrupted as stop:
         stop.state, stop.interval = stop.reached
         if stop.interval is not None and stop.interval.pressure_rate is not None:
@@ -120,9 +112,12 @@ def run_intervals(setup, state, on_report, timers, progress=None, stops=NEVER, w
         raise
 
 
-def _run_intervals(setup, state, on_report, timers, progress, stops):
-    """The loop of a time-dependent run, whose transport lands on the report times."""
-    interval = _timed_interval(setup, state, timers, consistent=True)
+def _run_intervals(setup, state, on_report, timers, progress, stops, timeline):
+    """The loop of a time-dependent run, whose transport lands on the report times (and
+    its pressure steps on the event times)."""
+    timeline.fire(state)
+    interval = _timed_interval(timeline.setup_at(state.events_fired), state, timers,
+                               consistent=True)
     if state.reports == 0:
         _report(state, interval, on_report)
     while True:
@@ -138,7 +133,9 @@ def _run_intervals(setup, state, on_report, timers, progress, stops):
             reached = reached and state.time >= target
             if interval.pressure_rate is not None:
                 state.pressure = interval.pressure_at(state.time)
-            updated, limit = _next_interval(setup, state, saved, timers, consistent=reached)
+            fired = timeline.fire(state)
+            updated, limit = _next_interval(timeline.setup_at(state.events_fired), state,
+                                            saved, timers, consistent=reached or bool(fired))
             if updated is not None:
                 interval = updated
                 break
@@ -152,10 +149,13 @@ def _run_intervals(setup, state, on_report, timers, progress, stops):
         _check_stop(stops, state, interval)
 
 
-def _run_free(setup, state, on_report, timers, progress, stops, written):
-    """The loop of the module docstring whose steps no report shortens."""
+def _run_free(setup, state, on_report, timers, progress, stops, written, timeline):
+    """The loop of the module docstring whose steps no report shortens (and whose steps
+    land on the event times)."""
     restart = written is not None
-    interval = _timed_interval(setup, state, timers, consistent=not restart)
+    timeline.fire(state)
+    interval = _timed_interval(timeline.setup_at(state.events_fired), state, timers,
+                               consistent=not restart or timeline.at_event(state.time))
     if state.reports == 0 and not restart:
         _report(state, interval, on_report)
     written = state.time if written is None else written
@@ -164,14 +164,21 @@ def _run_free(setup, state, on_report, timers, progress, stops, written):
         limit = np.inf
         while True:
             start, output = clock.perf_counter(), timers.output
-            final, written = _advance_free(setup, state, interval, saved.time + limit, timers,
-                                           stops, on_report, written)
+            event = timeline.next_time(state.events_fired)
+            final, written, due = _advance_free(setup, state, interval,
+                                                min(saved.time + limit, event), timers, stops,
+                                                on_report, written, event)
             timers.transport += clock.perf_counter() - start - (timers.output - output)
             if final is not None:
                 return final
-            updated, limit = _next_interval(setup, state, saved, timers)
+            fired = timeline.fire(state)
+            updated, limit = _next_interval(timeline.setup_at(state.events_fired), state,
+                                            saved, timers, consistent=bool(fired))
             if updated is not None:
                 interval = updated
+                if due:             # the report at an event shows the wells after it
+                    _report(state, interval, on_report)
+                    written = state.time
                 break
             state = _retried(state, saved, timers)
         if progress is not None:
@@ -215,10 +222,13 @@ def _retry_length(setup, state, saved, timers, error):
     return limit
 
 
-def _advance_free(setup, state, interval, until, timers, stops, on_report, written):
+def _advance_free(setup, state, interval, until, timers, stops, on_report, written,
+                  event=np.inf):
     """Sub-steps from ``state`` until a pressure update is due or ``until`` [s]; a report
-    inside a step is taken by a shorter step from a copy. Returns (the state at the end, or
-    None; the time of the last record written [s])."""
+    inside a step is taken by a shorter step from a copy; the step to the ``event`` time
+    [s] lands on it, and a report there waits for the update after the event. Returns (the
+    state at the end, or None; the time of the last record written [s]; True when a report
+    is due at the event)."""
     numerics = setup.case.numerics
     max_step = numerics.max_step or np.inf
     start_mobility = setup.mobility.total(interval.start_saturation)
@@ -229,15 +239,24 @@ def _advance_free(setup, state, interval, until, timers, stops, on_report, writt
         # a reservoir at rest has no step limit: its step ends at the end of the run
         dt = min(stable, max_step, until - state.time,
                  max(end_time(setup, state, interval.injection_rate) - state.time, 0.0))
-        if state.time + dt >= target:
+        at_event = _at(target, event) and not is_end
+        while state.time + dt >= target and not at_event:     # every report inside the step
             side = _landed(setup, state, interval, target, stable, mobilities, timers, is_end)
             _report(side, interval, on_report)
             state.reports, written = side.reports, target
             if is_end:
-                return side, written
-        take_step(setup, state, interval, dt, stable, mobilities, timers, stops)
-        if _update_due(setup, interval, state, start_mobility) or state.time >= until:
-            return None, written
+                return side, written, False
+            target, is_end = next_target(setup, state, interval.injection_rate, after=written)
+            at_event = _at(target, event) and not is_end
+        take_step(setup, state, interval, dt, stable, mobilities, timers, stops,
+                  snap=event if dt == event - state.time else None)
+        if update_due(setup, interval, state, start_mobility) or state.time >= until:
+            return None, written, at_event and state.time >= event
+
+
+def _at(target, event):
+    """True if the report ``target`` [s] is at the ``event`` time [s] (to the tolerance)."""
+    return bool(np.isfinite(event)) and abs(target - event) <= REPORT_TOLERANCE * max(event, 1.0)
 
 
 def _landed(setup, state, interval, target, stable, mobilities, timers, final=False):
@@ -258,33 +277,6 @@ def _stable_step(setup, interval, state):
         interval.limiting_effect = name
         return stable
     return interval.stable_step
-
-
-def _update_due(setup, interval, state, start_mobility):
-    """True when the interval's fluxes are stale: total mobility or saturation changed
-    beyond the tolerances since the update, or the pressure interval is over."""
-    numerics = setup.case.numerics
-    if np.abs(state.saturation - interval.start_saturation).max() > numerics.saturation_change:
-        return True
-    if numerics.mobility_change is not None and \
-            mobility_change(setup, start_mobility, state.saturation) > numerics.mobility_change:
-        return True
-    return bool(numerics.pressure_interval) and \
-        state.time - interval.start_time >= numerics.pressure_interval
-
-
-def mobility_change(setup, start_mobility, saturation):
-    """The change of the total mobility (N,) since ``start_mobility`` (N,) [1/(Pa s)] that
-    ``numerics.mobility_change`` bounds: the larger of its pore-volume weighted mean relative
-    change and, for every well, its mean weighted as the well's rate feels it
-    (:attr:`~resim.simulator.setup.Setup.well_sensitivity`: V / r^2 about the well, each
-    decade of distance counting alike, as in the radial inflow p(r) ~ ln r / lambda)."""
-    total = setup.mobility.total(saturation)
-    relative = np.abs(total - start_mobility) / start_mobility
-    change = float(setup.pore_volume @ relative) / setup.total_pore_volume
-    if setup.well_sensitivity is not None:
-        change = max(change, float((setup.well_sensitivity @ relative).max()))
-    return change
 
 
 def take_step(setup, state, interval, dt, stable, mobilities, timers, stops=NEVER,
@@ -388,7 +380,7 @@ def _accumulate(setup, state, interval, step, dt):
                                 interval.oil_injection_rate)
     if transport.expansion is not None:
         state.water_released -= dt * float(transport.expansion @ step.expansion_saturation)
-    water, oil = phase_rates(setup.wells, interval.well_rates, fraction, interval.well_flows)
+    water, oil = phase_rates(interval.wells, interval.well_rates, fraction, interval.well_flows)
     state.well_cumulative_water += water * dt
     state.well_cumulative_oil += oil * dt
     return water, oil

@@ -1,12 +1,14 @@
 """What a run did: :class:`RunSummary`, returned by ``resim.run(..., return_summary=True)``,
-and the wells it could not hold at their targets (:class:`WellLimit`, from the per-step
-controls of :class:`ControlLog`)."""
+the well events that fired, and the wells it could not hold at their targets
+(:class:`WellLimit`, from the per-step controls of :class:`ControlLog`; a well's own control
+and targets are those the schedule's events gave it at the time)."""
 
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..constants import PASCAL_PER_BAR, SECONDS_PER_DAY
+from .events import own_control
 from .wells import WellControl
 
 M3_PER_DAY = 1.0 / SECONDS_PER_DAY
@@ -33,6 +35,7 @@ class RunSummary:
     nonlinear_iterations: int = 0
     finished_already: bool = False   # a restart found the run finished and changed nothing
     well_limits: tuple = ()          # WellLimit s: wells held by a limit or shut
+    events: tuple = ()               # one line per well event fired (FiredEvent.text)
 
     def text(self):
         """The summary as the few lines ``resim run`` prints."""
@@ -51,7 +54,8 @@ class RunSummary:
                 f"{self.output_seconds:.2f} s; max |water balance| = "
                 f"{self.max_balance_relative:.2e} of the pore volume; {self.failures} retried steps; "
                 f"{self._conservation()}" +
-                "".join(f"\n{limit.text()}" for limit in self.well_limits))
+                "".join(f"\n{limit.text()}" for limit in self.well_limits) +
+                "".join(f"\nevent {event}" for event in self.events))
 
     def _conservation(self):
         if self.conservative:
@@ -104,18 +108,23 @@ class WellLimit:
 
 class ControlLog:
     """Per well, the time it spent under each control other than its own (rate for a well
-    with a target rate, else BHP; a well leaves it for BHP at its limit, or is shut), read
-    from the per-step well series rows (:mod:`resim.io.well_series`) in order;
-    :meth:`limits` sums them up."""
+    with a target rate, else BHP, or shut by the schedule: as the events before the step
+    left it; a well leaves it for BHP at its limit, or is shut by the rules), read from the
+    per-step well series rows (:mod:`resim.io.well_series`) in order, apart for each limit
+    and target the events gave it; :meth:`limits` sums them up. ``timeline``: the run's
+    :class:`~resim.simulator.events.EventTimeline` (None: no events)."""
 
-    def __init__(self, wells):
-        self.wells = wells
-        self.own = np.array([WellControl.RATE if w.rate is not None else WellControl.BHP
-                             for w in wells])
+    def __init__(self, wells, timeline=None):
+        self.times = np.zeros(0) if timeline is None else timeline.times
+        self.in_force = [wells] if timeline is None else \
+            [timeline.setup_at(count).wells for count in range(len(timeline) + 1)]
+        self.own = np.array([[own_control(w.spec) for w in placed]
+                             for placed in self.in_force], dtype=np.int64)
+        self.values = [[(w.active_bhp, w.rate) for w in placed] for placed in self.in_force]
         self.last_time = 0.0
-        self.previous = self.own.copy()      # the control of the last step seen
-        self.periods = {}                    # (well, control) -> [start, end, duration,
-                                             #                     episodes, integral]
+        self.previous = [None] * len(wells)  # (control, limit, target) of the last step seen
+        self.periods = {}                    # (well, control, limit, target) ->
+                                             #   [start, end, duration, episodes, integral, epoch]
 
     def add(self, rows):
         """Take the rows of the next steps (name -> arrays of the series)."""
@@ -126,27 +135,30 @@ class ControlLog:
         dt = times - starts
         controls = np.asarray(rows["well_step_control"])
         liquid = np.abs(rows["well_step_water_rate"] + rows["well_step_oil_rate"])
-        for k in range(len(self.wells)):
-            for control in np.unique(controls[:, k]):
-                if control == self.own[k]:
-                    continue
-                under = controls[:, k] == control
-                before = np.concatenate(([self.previous[k]], controls[:-1, k]))
-                period = self.periods.setdefault((k, int(control)),
-                                                 [float(starts[under][0]), 0.0, 0.0, 0, 0.0])
+        epochs = np.searchsorted(self.times, times, side="left")   # a step ending at an
+        own = self.own[epochs]                                     # event is before it
+        for k in range(controls.shape[1]):
+            keys = [(int(c), *self.values[e][k]) for c, e in zip(controls[:, k], epochs)]
+            off = controls[:, k] != own[:, k]
+            for key in sorted({key for key, away in zip(keys, off) if away}, key=repr):
+                under = off & np.array([row == key for row in keys])
+                before = np.concatenate(([self.previous[k] == key], under[:-1]))
+                epoch = int(epochs[under][0])
+                period = self.periods.setdefault((k, *key), [float(starts[under][0]), 0.0,
+                                                            0.0, 0, 0.0, epoch])
                 period[1] = float(times[under][-1])
                 period[2] += float(dt[under].sum())
-                period[3] += int(np.count_nonzero(under & (before != control)))
+                period[3] += int(np.count_nonzero(under & ~before))
                 period[4] += float(liquid[under, k] @ dt[under])
+            self.previous[k] = keys[-1]
         self.last_time = float(times[-1])
-        self.previous = controls[-1].copy()
 
     def limits(self, run_time):
         """The :class:`WellLimit` s of the run so far (run_time [s]: its length)."""
         found = []
-        for (k, control), (start, end, duration, episodes, integral) in \
-                sorted(self.periods.items()):
-            well = self.wells[k]
+        for (k, control, *_), (start, end, duration, episodes, integral, epoch) in \
+                sorted(self.periods.items(), key=lambda item: (item[0][0], item[1][0])):
+            well = self.in_force[epoch][k]
             average = integral / duration if duration > 0 else np.nan
             found.append(WellLimit(well.name, well.is_injector, control, well.active_bhp,
                                    well.rate, start, end, duration, episodes, run_time,

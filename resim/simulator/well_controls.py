@@ -5,7 +5,9 @@ switches to BHP control; a BHP well whose rate exceeds its target switches back 
 control; a BHP well that would flow the wrong way (a producer injecting, an injector
 producing) is shut unless cross-flow is allowed, and a shut well reopens when its
 particle pressure is on the right side of its BHP again. A well shut during a pressure
-update stays shut until the next update: reopening it at once would cycle.
+update stays shut until the next update: reopening it at once would cycle. A well the scene
+or a schedule event shut (``status = "shut"``) stays shut whatever the rules would do, until
+an event opens it (:mod:`resim.simulator.events`).
 """
 
 import numpy as np
@@ -36,6 +38,8 @@ def switch_controls(wells, controls, seen, rates, bhp, shut_now):
 
 def next_control(well, control, particle_pressure, rate, bhp):
     """The control of ``well`` after one solve at its particle pressure, rate and BHP."""
+    if shut_by_schedule(well):
+        return WellControl.SHUT
     injector = well.is_injector
     if control == WellControl.RATE:
         if well.bhp_limit is not None and ((injector and bhp > well.bhp_limit) or
@@ -55,3 +59,9 @@ def next_control(well, control, particle_pressure, rate, bhp):
         return WellControl.BHP
     reopen = particle_pressure < well.active_bhp if injector else particle_pressure > well.active_bhp
     return WellControl.BHP if reopen else WellControl.SHUT
+
+
+def shut_by_schedule(well):
+    """True for a (placed) well whose scene well is shut (``status = "shut"``: by the scene
+    or a schedule event)."""
+    return getattr(getattr(well, "spec", None), "status", "open") == "shut"

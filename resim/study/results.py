@@ -19,6 +19,7 @@ m³): the table is for reading.
 import numpy as np
 
 from ..constants import SECONDS_PER_DAY
+from ..io import time_axis
 from ..io.run_reader import read_run
 from ..io.well_series import STEP_TIME
 from ..io.well_series import breakthrough as step_breakthrough
@@ -98,7 +99,7 @@ def _column(path, unit):
 def member_indicators(path, case, at_pvi=(), cut=BREAKTHROUGH_CUT):
     """{indicator: value} of one run file (see the module docstring)."""
     data = read_run(path, lazy=False, names=INDICATOR_VARIABLES)
-    time, pvi = data["time"].values, data["pvi"].values
+    time, pvi = time_axis.seconds(data), data["pvi"].values
     recovery, cut_series = data["recovery_factor"].values, data["field_water_cut"].values
     row = dict(zip(("breakthrough_pvi", "breakthrough_day"), breakthrough(data, cut)))
     row.update({"end_pvi": float(pvi[-1]), "end_day": float(time[-1] / SECONDS_PER_DAY),
@@ -125,7 +126,8 @@ def breakthrough(data, cut=BREAKTHROUGH_CUT):
         found = step_breakthrough(data, cut=cut)
         return (np.nan, np.nan) if found is None else \
             (found.pvi, found.time / SECONDS_PER_DAY)
-    time, pvi, water_cut = (data[name].values for name in ("time", "pvi", "field_water_cut"))
+    time, pvi, water_cut = (time_axis.seconds(data), data["pvi"].values,
+                            data["field_water_cut"].values)
     above = np.flatnonzero(water_cut > cut)
     if above.size == 0:
         return np.nan, np.nan

@@ -6,11 +6,11 @@ from datetime import datetime
 from pathlib import Path
 
 import pytest
+from scene.test_writer import assert_same
 
 from resim.scene.dates import add_months
 from resim.scene.reader import loads_case
 from resim.scene.writer import case_to_toml
-from scene.test_writer import assert_same
 
 ROOT = Path(__file__).resolve().parents[2]
 DAY = 86400.0
@@ -145,11 +145,11 @@ def test_months_are_counted_from_the_start_without_drift():
     ('time = "4000 day"\nwell = "I1"\nrate = "10 m3/day"',
      "schedule.events[0].time: the event at 3.456e+08 s is not before the end of the run"),
     ('time = "10 day"\nwell = "P1"\ncontrol = "rate"',
-     "schedule.events[0].control: switching 'P1' to rate control needs its target in the "
-     "same event: give 'rate'"),
+     ("schedule.events[0].control: switching 'P1' to rate control needs its target in the "
+      "same event: give 'rate'")),
     ('time = "10 day"\nwell = "P1"\nrate = "10 m3/day"',
-     "schedule.events[0].rate: well 'P1' is under bhp control here; to give it a rate switch "
-     "it with control = 'rate'"),
+     ("schedule.events[0].rate: well 'P1' is under bhp control here; to give it a rate "
+      "switch it with control = 'rate'")),
     ('time = "10 day"\nwell = "I1"\nbhp = "200 bar"',
      "schedule.events[0].bhp: well 'I1' is under rate control here"),
     ('time = "10 day"\nwell = "P1"\nbhp_limit = "20 bar"',
@@ -221,12 +221,13 @@ def test_a_well_may_start_shut_and_is_opened_by_an_event():
 
 
 def test_the_writer_gives_back_the_schedule_bit_for_bit(tmp_path):
-    for text in (EVENTS, '[schedule]\nstart_date = 2027-01-31T06:30:00\nend_pvi = 0.5\n'
-                         'report_every = "2 month"\n',
-                 '[schedule]\nstart_date = 2027-01-01\nend = 2027-12-01\n'
-                 'report_dates = [2027-02-01, 2027-06-01T06:00:00]\n'
-                 '[[schedule.events]]\ntime = "100 day"\nwell = "P1"\ntype = "injector"\n'
-                 'rate = "10 m3/day"\n'):
+    calendar = ('[schedule]\nstart_date = 2027-01-31T06:30:00\nend_pvi = 0.5\n'
+                'report_every = "2 month"\n')
+    dates = ('[schedule]\nstart_date = 2027-01-01\nend = 2027-12-01\n'
+             'report_dates = [2027-02-01, 2027-06-01T06:00:00]\n'
+             '[[schedule.events]]\ntime = "100 day"\nwell = "P1"\ntype = "injector"\n'
+             'rate = "10 m3/day"\n')
+    for text in (EVENTS, calendar, dates):
         case = read(text)
         written = case_to_toml(case)
         back = loads_case(written, tmp_path / "resolved.toml")
