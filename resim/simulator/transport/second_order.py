@@ -87,20 +87,20 @@ class SecondOrderTransport(Transport):
         external = operator.water_source - operator.external_outflow * low.fraction
         if operator.expansion is not None:
             external = external - operator.expansion * saturation
-        gradients(saturation, stencil.offsets, stencil.neighbours, stencil.coefficients,
-                  self._gradient)
-        if low.pair_water is not None:
-            correction = self._phase_correction(saturation, low.pair_water, external, dt)
-        else:
-            correction = np.empty(stencil.rows.size)
-            table_s, table_f = self.table
-            total_flux_corrections(stencil.rows, stencil.cols, self.total_flux, saturation,
-                                   low.fraction, self._gradient, stencil.half, external,
-                                   operator.pore_volume, dt, table_s, table_f, self.weights,
-                                   self.corrected, correction)
         new = np.empty(saturation.size)
-        flux_corrected(stencil.rows, stencil.cols, correction, low.saturation, saturation,
-                       stencil.offsets, stencil.neighbours, operator.pore_volume, dt, new)
+        if low.pair_water is None:
+            table_s, table_f = self.table
+            total_flux_step(stencil.rows, stencil.cols, self.total_flux, saturation,
+                            low.saturation, low.fraction, stencil.offsets, stencil.neighbours,
+                            stencil.coefficients, stencil.half, external, operator.pore_volume,
+                            dt, table_s, table_f, self.weights, self.corrected, self._gradient,
+                            new)
+        else:
+            gradients(saturation, stencil.offsets, stencil.neighbours, stencil.coefficients,
+                      self._gradient)
+            correction = self._phase_correction(saturation, low.pair_water, external, dt)
+            flux_corrected(stencil.rows, stencil.cols, correction, low.saturation, saturation,
+                           stencil.offsets, stencil.neighbours, operator.pore_volume, dt, new)
         return TransportStep(new, low.fraction, low.expansion_saturation)
 
     def _phase_correction(self, saturation, low_water, external, dt):
@@ -196,36 +196,65 @@ def pair_sides(k, i, j, saturation, gradient, half, start, scale, last, weights)
 
 
 @numba.njit(cache=True)
-def total_flux_corrections(rows, cols, flux, saturation, fraction, gradient, half, external,
-                           pore_volume, dt, table_s, table_f, weights, corrected, out):
-    """out[k] = F_k (f(S_u,k + dt r_u / (2 PV_u)) - f_u): the total-flux form's correction
-    beyond the first-order flux F_k f_u of pair k with upwind particle u (fraction (N,) the
-    step's f_w; r (N,) [m^3/s] = external (N,) - the water each particle sends out at its own
-    midpoint values), f_w from its table (table_s (K,) uniform, table_f (K,)); zero where not
-    ``corrected``."""
+def total_flux_step(rows, cols, flux, saturation, low, fraction, offsets, neighbours,
+                    coefficients, half, external, pore_volume, dt, table_s, table_f, weights,
+                    corrected, gradient, out):
+    """out (N,): the total-flux form's step (steps 2 to 5 of the module docstring) in one
+    pass over the particles and three over the pairs.
+
+    flux (P,) [m^3/s] rows to cols; saturation (N,) the step's start, low (N,) the first-order
+    result, fraction (N,) the f_w its fluxes carried; the gradient weights (offsets,
+    neighbours, coefficients) and half (P, d) of the stencil; external (N,) [m^3/s] the
+    external water terms; f_w and the superbee weights (K,) on the uniform table_s (K,);
+    gradient (N, d) work space. The correction of pair k with upwind particle u is
+    F_k (f(S_u,k + dt r_u / (2 PV_u)) - f_u), r = external - the water each particle sends
+    out at its own midpoint values; zero where not ``corrected``.
+    """
     n = saturation.shape[0]
+    p = rows.shape[0]
     start = table_s[0]
     last = table_s.shape[0] - 1
     scale = last / (table_s[last] - start)
+    gradients(saturation, offsets, neighbours, coefficients, gradient)
     rate = external.copy()
-    upwind = np.empty(rows.shape[0])
-    for k in range(rows.shape[0]):
+    upper = np.maximum(low, saturation)
+    lower = np.minimum(low, saturation)
+    own = np.empty(n)
+    for i in range(n):
+        own[i] = uniform_lookup(saturation[i], start, scale, last, table_f)
+    upwind = np.empty(p)
+    for k in range(p):
         i, j = rows[k], cols[k]
-        si, sj = pair_sides(k, i, j, saturation, gradient, half, start, scale, last, weights)
+        si, sj = saturation[i], saturation[j]
+        upper[i] = max(upper[i], sj)
+        lower[i] = min(lower[i], sj)
+        upper[j] = max(upper[j], si)
+        lower[j] = min(lower[j], si)
+        vi, vj = pair_sides(k, i, j, saturation, gradient, half, start, scale, last, weights)
         f = flux[k]
-        rate[i] -= f * uniform_lookup(si, start, scale, last, table_f)
-        rate[j] += f * uniform_lookup(sj, start, scale, last, table_f)
-        upwind[k] = si if f > 0.0 else sj
+        rate[i] -= f * (own[i] if vi == si else uniform_lookup(vi, start, scale, last, table_f))
+        rate[j] += f * (own[j] if vj == sj else uniform_lookup(vj, start, scale, last, table_f))
+        upwind[k] = vi if f > 0.0 else vj
     for i in range(n):
         rate[i] *= 0.5 * dt / pore_volume[i]
-    for k in range(rows.shape[0]):
+    gain = np.zeros(n)
+    loss = np.zeros(n)
+    correction = upwind             # overwritten pair by pair
+    for k in range(p):
         if not corrected[k]:
-            out[k] = 0.0
+            correction[k] = 0.0
             continue
         f = flux[k]
         u = rows[k] if f > 0.0 else cols[k]
-        value = upwind[k] + rate[u]
-        out[k] = f * (uniform_lookup(value, start, scale, last, table_f) - fraction[u])
+        a = f * (uniform_lookup(upwind[k] + rate[u], start, scale, last, table_f) - fraction[u])
+        correction[k] = a
+        if a > 0.0:
+            gain[cols[k]] += a
+            loss[rows[k]] -= a
+        elif a < 0.0:
+            gain[rows[k]] -= a
+            loss[cols[k]] += a
+    zalesak(rows, cols, correction, low, upper, lower, gain, loss, pore_volume, dt, out)
 
 
 @numba.njit(cache=True)
@@ -292,6 +321,15 @@ def flux_corrected(rows, cols, correction, low, old, offsets, neighbours, pore_v
         elif a < 0.0:
             gain[rows[k]] -= a
             loss[cols[k]] += a
+    zalesak(rows, cols, correction, low, upper, lower, gain, loss, pore_volume, dt, out)
+
+
+@numba.njit(cache=True)
+def zalesak(rows, cols, correction, low, upper, lower, gain, loss, pore_volume, dt, out):
+    """out = low + dt / PV * net inflow of alpha_k correction_k, alpha_k = min(R+ of the
+    receiver, R- of the giver), R+- = min(1, room to the bound (upper, lower (N,)) / the
+    gains (gain (N,) >= 0) or losses (loss (N,) <= 0) the corrections would bring)."""
+    n = low.shape[0]
     for i in range(n):
         room_up = pore_volume[i] * (upper[i] - low[i]) / dt
         room_down = pore_volume[i] * (lower[i] - low[i]) / dt
