@@ -187,8 +187,10 @@ def has_transport_order(case):
 
 # ----------------------------------------------------------------------------- resim worker
 
-def configure(case, spacing, transport, end_pvi, report_every_pvi, solver=None, order=None):
-    """Set the run's spacing, transport step and order, schedule (and solver) on ``case``.
+def configure(case, spacing, transport, end_pvi, report_every_pvi, solver=None, order=None,
+              mobility_change=None):
+    """Set the run's spacing, transport step and order, schedule (and solver, and
+    ``numerics.mobility_change`` when given) on ``case``.
 
     ``order`` None leaves the case's transport order; 1 on a resim without the key is the
     only transport there is; 2 there raises ValueError.
@@ -206,6 +208,8 @@ def configure(case, spacing, transport, end_pvi, report_every_pvi, solver=None, 
     case.schedule.report_every_pvi = report_every_pvi
     if solver is not None:
         case.numerics.linear_solver = solver
+    if mobility_change is not None:
+        case.numerics.mobility_change = mobility_change
     return case
 
 
@@ -220,14 +224,14 @@ def warm_up(case_path, transport, order=None):
 
 
 def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi, well_radius=None,
-              order=None):
+              order=None, mobility_change=None):
     import numpy as np
 
     import resim
     from resim.io.well_series import breakthrough
 
     case = configure(resim.load_case(case_path), spacing, transport, end_pvi, report_every_pvi,
-                     order=order)
+                     order=order, mobility_change=mobility_change)
     if well_radius is not None:
         for well in case.wells:
             well.radius = well_radius
@@ -246,7 +250,8 @@ def run_resim(case_path, spacing, transport, end_pvi, report_every_pvi, well_rad
     return {
         "spacing_m": spacing, "transport": transport,
         "order": getattr(case.numerics, "transport_order", 1), "particles": n,
-        "n_side": int(round(math.sqrt(n))),
+        "mobility_change": case.numerics.mobility_change,
+        "n_side": round(math.sqrt(n)),
         "pressure_s": summary.pressure_seconds, "transport_s": summary.transport_seconds,
         "output_s": summary.output_seconds, "setup_s": other, "total_s": summary.total_seconds,
         "call_s": wall, "cpu_s": cpu,
@@ -274,7 +279,8 @@ def worker_resim(args):
                            well_radius=SCALING_WELL_RADIUS, order=args.order)
     else:
         result = run_resim(args.case, args.spacing, args.transport_one, END_PVI,
-                           args.report_every_pvi, order=args.order)
+                           args.report_every_pvi, order=args.order,
+                           mobility_change=args.mobility_change)
     result["warmup_s"] = warm
     result["peak_mb"] = peak_rss_mb()
     print(RESULT_MARKER + json.dumps(result), flush=True)
@@ -346,7 +352,7 @@ def run_darts(scenario, spacing, report_every_pvi, end_pvi):
     md, bar, cp, day = 9.869233e-16, 1e5, 1e-3, 86400.0
     sc = scenario
     lengths = np.subtract(sc["upper"], sc["lower"])
-    nx, ny = (int(round(v / spacing)) for v in lengths)
+    nx, ny = (round(v / spacing) for v in lengths)
     thickness = sc["thickness"]
 
     class QuarterFiveSpot(DartsModel):
@@ -473,7 +479,7 @@ def run_darts(scenario, spacing, report_every_pvi, end_pvi):
             pvi, cut, recovery = [0.0], [float(fractional_flow(sw[producer_cell]))], [0.0]
             step_days.append(0.0)
             step_cut.append(cut[0])
-            reports = int(round(end_pvi / report_every_pvi))
+            reports = round(end_pvi / report_every_pvi)
             for _ in range(reports):
                 model.run(interval_days, save_well_data=False, save_well_data_after_run=False,
                           save_reservoir_data=False, verbose=0)
@@ -513,12 +519,14 @@ def spawn(args, kind, spacing, transport=None, extra=(), python=None, order=None
         command += ["--transport-one", transport]
     if order is not None:
         command += ["--order", str(order)]
+    if kind == "resim" and args.mobility_change is not None:
+        command += ["--mobility-change", repr(args.mobility_change)]
     environment = dict(os.environ)
     if args.blas_threads > 0:
         environment.update({name: str(args.blas_threads) for name in THREAD_VARIABLES})
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=args.timeout,
-                              env=environment)
+                              env=environment, check=False)
     except subprocess.TimeoutExpired:
         return {"failed": f"timed out after {args.timeout} s"}
     for line in done.stdout.splitlines():
@@ -915,6 +923,10 @@ def parse_args(argv=None):
     parser.add_argument("--report-every-pvi", type=float, default=None,
                         help=f"report interval of the reference runs (default {REPORT_EVERY_PVI}; "
                         f"--quick: {QUICK_REPORT_EVERY_PVI})")
+    parser.add_argument("--mobility-change", type=float, default=None,
+                        help="numerics.mobility_change of the resim reference runs (default: "
+                        "the case's): the pressure is updated when the total mobility has "
+                        "changed by this much")
     parser.add_argument("--darts-python", default=None,
                         help="Python interpreter with open-DARTS installed (default: this one)")
     parser.add_argument("--no-darts", action="store_true", help="do not look for open-DARTS")
@@ -1151,6 +1163,9 @@ def main(argv=None):
     print(f"# machine: {os.cpu_count()} logical CPUs, load average {load_average()} at start; "
           f"BLAS/OpenMP/numba threads in the workers: "
           f"{args.blas_threads if args.blas_threads > 0 else 'inherited'}")
+    change, source = (case.numerics.mobility_change, "the case's numerics.mobility_change") \
+        if args.mobility_change is None else (args.mobility_change, "--mobility-change")
+    print(f"# pressure updates when the total mobility has changed by {change:g} ({source})")
     print(f"# transport orders: {', '.join(map(str, args.orders))} requested; "
           + ("numerics.transport_order available" if orders_available else
              "this resim has no numerics.transport_order: order 1 only, order 2 unavailable"))
