@@ -156,6 +156,12 @@ class ActiveEffects:
         """(N,) [Pa] the head below the shallowest of ``particles``, or None."""
         return _sum(effect.hydrostatic_head(particles, saturation) for effect in self.effects)
 
+    def wellbore_weight(self):
+        """(g (d,) [m/s^2], water density, oil density [kg/m^3]) of the effect that weighs
+        the fluid in wellbores, or None (no wellbore heads)."""
+        return next((weight for weight in (e.wellbore_weight() for e in self.effects)
+                     if weight is not None), None)
+
     def expansion(self, pore_volume, saturation, pressure_rate):
         """(water, total) (N,) [m^3/s] released at dp/dt (N,) [Pa/s], or None."""
         parts = [effect.expansion(pore_volume, saturation, pressure_rate)

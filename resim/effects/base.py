@@ -127,6 +127,11 @@ class Effect:
         rest, with the fluid at ``saturation`` (N,); None when the effect adds none."""
         return None
 
+    def wellbore_weight(self):
+        """(body force per mass g (d,) [m/s^2], water density, oil density [kg/m^3]) that
+        weighs the fluid in a wellbore (its hydrostatic head to each connection), or None."""
+        return None
+
     # ----- transport
     def expansion(self, pore_volume, saturation, pressure_rate):
         """(water (N,), total (N,)) [m^3/s] released at a pressure rate dp/dt (N,) [Pa/s]:

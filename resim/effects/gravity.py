@@ -84,6 +84,10 @@ class Gravity(Effect):
         """rho_w - rho_o [kg/m^3]."""
         return self.water_density - self.oil_density
 
+    def wellbore_weight(self):
+        """The wellbore's fluid is weighed by g and the phase densities."""
+        return self.vector, self.water_density, self.oil_density
+
     def potential_shifts(self, saturation):
         """(rho_w g.x, rho_o g.x) (N,) [Pa]: Phi_a = p - rho_a g.x."""
         return self.water_density * self.gravity_potential, self.oil_density * self.gravity_potential

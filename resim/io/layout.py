@@ -12,9 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FORMAT_VERSION = "4"
-"""4: the per-step well series (dimension ``well_step``); 3: records carry the state at the
-start of their pressure interval (interval_*)."""
+FORMAT_VERSION = "5"
+"""5: the wells' connections (dimension ``connection``: their particles, indices and rates)
+and the wells' positions; 4: the per-step well series (dimension ``well_step``); 3: records
+carry the state at the start of their pressure interval (interval_*)."""
 MISSING_INTEGER = -1
 """Stored for an integer record variable that a record did not give."""
 
@@ -44,6 +45,10 @@ def _per_well(units, long_name, dtype="f8"):
     return VariableSpec(("time", "well"), units, long_name, dtype)
 
 
+def _per_connection(units, long_name, dtype="f8"):
+    return VariableSpec(("time", "connection"), units, long_name, dtype)
+
+
 def _scalar(units, long_name, dtype="f8"):
     return VariableSpec(("time",), units, long_name, dtype)
 
@@ -53,7 +58,9 @@ RECORD_VARIABLES = {
     "water_saturation": _per_particle("1", "water saturation"),
     "well_water_rate": _per_well("m3/s", f"well surface water rate ({RATE_SIGN})"),
     "well_oil_rate": _per_well("m3/s", f"well surface oil rate ({RATE_SIGN})"),
-    "well_bhp": _per_well("Pa", "well bottom-hole pressure"),
+    "well_bhp": _per_well("Pa", "well bottom-hole pressure (at its datum)"),
+    "connection_rate": _per_connection("m3/s", f"connection total rate ({RATE_SIGN})"),
+    "connection_water_rate": _per_connection("m3/s", f"connection water rate ({RATE_SIGN})"),
     "well_water_cut": _per_well("1", "well water cut (water / liquid production rate)"),
     "well_cumulative_water": _per_well("m3", f"well cumulative surface water ({RATE_SIGN})"),
     "well_cumulative_oil": _per_well("m3", f"well cumulative surface oil ({RATE_SIGN})"),
@@ -127,6 +134,23 @@ STATIC_VARIABLES = {
 """Static per-particle arrays a writer may store, by name (volumes are m3 in 2D too: a 2D
 model's particles carry its thickness)."""
 
+WELL_STATIC_VARIABLES = {
+    **{f"well_{axis}": VariableSpec(("well",), "m", f"well {axis} position (the top of a 3D "
+                                    "well's completion)") for axis in COORDINATE_NAMES},
+}
+"""Static per-well arrays (d of them: the coordinates of the model)."""
+
+CONNECTION_VARIABLES = {
+    "connection_well": VariableSpec(("connection",), "1", "index of the connection's well "
+                                    "(along the well dimension)", "i4"),
+    "connection_particle": VariableSpec(("connection",), "1", "the connected particle", "i8"),
+    "connection_index": VariableSpec(("connection",), "m3", "well index of the connection "
+                                     "(a 2D group well's: its share of the group index)"),
+    "connection_length": VariableSpec(("connection",), "m", "length of the completion in the "
+                                      "particle (a 2D well's: the model thickness)"),
+}
+"""Static per-connection arrays: every well's connections, well after well."""
+
 TIME_SPEC = VariableSpec(("time",), "s", "time since the start of the simulation")
 CHECKSUM_SPEC = VariableSpec(("time",), "1", "CRC-32 of the record's values (see "
                              "resim.io.netcdf.record_checksum)", "i8")
@@ -159,6 +183,34 @@ def check_positions(particle_positions):
     return positions
 
 
+def check_well_tables(well_statics, connections, n_wells, n_particles):
+    """The per-well and per-connection static arrays (name -> array) checked: known names,
+    (W,) and (C,) shapes, connections pointing at existing wells and particles."""
+    well_statics, connections = dict(well_statics or {}), dict(connections or {})
+    for table, known in ((well_statics, WELL_STATIC_VARIABLES),
+                         (connections, CONNECTION_VARIABLES)):
+        unknown = sorted(set(table) - set(known))
+        if unknown:
+            raise ValueError(f"unknown static variables {unknown}; valid names: {sorted(known)}")
+    for name, values in well_statics.items():
+        well_statics[name] = check_shape(name, values, (n_wells,), WELL_STATIC_VARIABLES[name])
+    sizes = {np.asarray(values).shape for values in connections.values()}
+    if len(sizes) > 1 or any(len(size) != 1 for size in sizes):
+        raise ValueError(f"connection arrays must share one shape (C,); got {sorted(sizes)}")
+    count = sizes.pop()[0] if sizes else 0
+    for name, values in connections.items():
+        connections[name] = check_shape(name, values, (count,), CONNECTION_VARIABLES[name])
+    if count and set(CONNECTION_VARIABLES) - set(connections):
+        raise ValueError(f"connection arrays missing: {sorted(set(CONNECTION_VARIABLES) - set(connections))}")
+    if count and not (np.all((connections["connection_well"] >= 0) &
+                             (connections["connection_well"] < n_wells)) and
+                      np.all((connections["connection_particle"] >= 0) &
+                             (connections["connection_particle"] < n_particles))):
+        raise ValueError("connection_well and connection_particle must index the file's wells "
+                         f"(0 .. {n_wells - 1}) and particles (0 .. {n_particles - 1})")
+    return well_statics, connections, count
+
+
 def check_well_names(well_names):
     names = [str(name) for name in well_names]
     if any(not name for name in names):
@@ -179,6 +231,20 @@ def check_particle_attrs(particle_attrs, n_particles):
     return checked
 
 
+def dimension_sizes(f):
+    """(particles, wells, connections) of an open run file (no connections before version 5)."""
+    sizes = {name: f.dimensions[name].size for name in ("particle", "well", "connection")
+             if name in f.dimensions}
+    return sizes["particle"], sizes["well"], sizes.get("connection", 0)
+
+
+def record_bytes(n_particles, n_wells, n_connections):
+    """Bytes of one record (its values, time and checksum)."""
+    sizes = {"particle": n_particles, "well": n_wells, "connection": n_connections}
+    return 8 * (len(RECORD_VARIABLES) + 2 + sum(sizes.get(spec.dimensions[-1], 0)
+                                                for spec in RECORD_VARIABLES.values()))
+
+
 def check_variable_attrs(variable_attrs):
     unknown = sorted(set(variable_attrs) - set(RECORD_VARIABLES))
     if unknown:
@@ -194,13 +260,14 @@ def check_global_attrs(global_attrs):
     return {key: str(value) for key, value in global_attrs.items()}
 
 
-def check_record(record, n_particles, n_wells):
+def check_record(record, n_particles, n_wells, n_connections=0):
     """All record variables as arrays of their stored shape; missing ones filled."""
     unknown = sorted(set(record) - set(RECORD_VARIABLES))
     if unknown:
         raise ValueError(f"unknown record variables {unknown}; valid names: "
                          f"{sorted(RECORD_VARIABLES)}")
-    sizes = {"particle": (n_particles,), "well": (n_wells,), None: ()}
+    sizes = {"particle": (n_particles,), "well": (n_wells,), "connection": (n_connections,),
+             None: ()}
     values = {}
     for name, spec in RECORD_VARIABLES.items():
         shape = sizes[spec.dimensions[1] if len(spec.dimensions) > 1 else None]

@@ -72,8 +72,8 @@ from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, FORMAT_VERSION, MISSING_IN
                      RATE_SIGN, RECORD_VARIABLES, STATIC_VARIABLES, TIME_SPEC, WELL_CONTROLS,
                      WELL_SPEC, VariableSpec, check_global_attrs, check_is_time_series,
                      check_particle_attrs, check_positions, check_record, check_time,
-                     check_variable_attrs, check_well_names, complete_records,
-                     record_checksum)
+                     check_variable_attrs, check_well_names, check_well_tables,
+                     complete_records, dimension_sizes, record_bytes, record_checksum)
 from .record_append import (RAW_CHUNK_CACHE, RecordFile, SeriesLayout, create_file,
                             read_dataset)
 from .well_series import STEP_TIME, STEP_VARIABLES, check_rows, rows_after
@@ -100,8 +100,6 @@ __all__ = ["CHECKSUM_SPEC", "COORDINATE_NAMES", "FORMAT_VERSION", "MISSING_INTEG
            "WELL_SPEC", "VariableSpec", "TimeSeriesWriter", "RunFileInfo", "describe",
            "open_results", "read_last_state", "record_checksum", "set_attributes"]
 
-# ----------------------------------------------------------------------------- writer
-
 class TimeSeriesWriter:
     """Appends one record per report time to a NetCDF file (see the module docstring).
 
@@ -115,7 +113,8 @@ class TimeSeriesWriter:
     appended records may wait in memory (0: each is written at once; see the module
     docstring). ``time_units``: CF units of ``time`` and ``step_time`` ("seconds since
     2027-01-01 00:00:00", calendar proleptic_gregorian: xarray decodes them to datetimes;
-    the stored values are seconds since the start either way), default "s".
+    the stored values are seconds since the start either way), default "s". ``well_statics``,
+    ``connections``: names of the layout's well and connection tables to (W,), (C,) arrays.
 
     Errors of the file system (no room, the file deleted or replaced, permission, damage)
     raise :class:`resim.io.guard.OutputError`, never pass silently; a reader holding the
@@ -125,22 +124,23 @@ class TimeSeriesWriter:
 
     def __init__(self, path, particle_positions, well_names, global_attrs=None,
                  particle_attrs=None, overwrite=False, variable_attrs=None, write_every=0.0,
-                 time_units=None):
+                 time_units=None, well_statics=None, connections=None):
         positions = check_positions(particle_positions)
         names = check_well_names(well_names)
         statics = check_particle_attrs(particle_attrs or {}, positions.shape[0])
+        well_statics, connections, n_connections = check_well_tables(well_statics, connections,
+                                                                     len(names), len(positions))
         attrs = check_global_attrs(global_attrs or {})
         extra = check_variable_attrs(variable_attrs or {})
         if os.path.exists(path) and not overwrite:
             raise FileExistsError(f"output file {path!s} exists; pass overwrite=True to replace "
                                   "it or use TimeSeriesWriter.reopen(path) to append to it")
-        statics_bytes = positions.nbytes + sum(np.asarray(v).nbytes for v in statics.values())
-        check_room(path, statics_bytes)
+        check_room(path, positions.nbytes + sum(np.asarray(v).nbytes for v in statics.values()))
         with writing(path, "creating"):
             create_file(path, positions, names, statics,
                         {"resim_output_version": FORMAT_VERSION, "run_status": STATUS_RUNNING,
-                         **attrs}, extra, time_units)
-        self._set_layout(path, positions.shape[0], len(names), 0, 0, write_every)
+                         **attrs}, extra, time_units, well_statics, connections)
+        self._set_layout(path, positions.shape[0], len(names), 0, 0, write_every, n_connections)
 
     @classmethod
     def reopen(cls, path, steps_after=None, write_every=0.0):
@@ -149,18 +149,20 @@ class TimeSeriesWriter:
         them again; None: every complete row is kept)."""
         with _open(path, "r") as f:
             check_is_time_series(f, path)
-            n_particles, n_wells = f.dimensions["particle"].size, f.dimensions["well"].size
+            n_particles, n_wells, n_connections = dimension_sizes(f)
             n_records = complete_records(f)
             times = f.variables[STEP_TIME][:] if STEP_TIME in f.variables else np.zeros(0)
         n_steps = rows_after(times, np.inf if steps_after is None else steps_after)
         writer = cls.__new__(cls)
-        writer._set_layout(path, n_particles, n_wells, n_records, n_steps, write_every)
+        writer._set_layout(path, n_particles, n_wells, n_records, n_steps, write_every, n_connections)
         return writer
 
-    def _set_layout(self, path, n_particles, n_wells, n_records, n_steps, write_every):
+    def _set_layout(self, path, n_particles, n_wells, n_records, n_steps, write_every,
+                    n_connections=0):
         self.path = path
         self.n_particles = n_particles
         self.n_wells = n_wells
+        self.n_connections = n_connections
         self.written = n_records
         self.steps_written = n_steps
         self.write_every = float(write_every)
@@ -170,10 +172,7 @@ class TimeSeriesWriter:
         self._busy = False          # the last write found the file held by a reader
         self._layout = None         # the file's time-extended datasets, read at a write
         self._identity = FileIdentity.of(path)
-        self._record_bytes = 8 * (len(RECORD_VARIABLES) + 2 +
-                                  sum(n_particles if "particle" in spec.dimensions else
-                                      n_wells if "well" in spec.dimensions else 0
-                                      for spec in RECORD_VARIABLES.values()))
+        self._record_bytes = record_bytes(n_particles, n_wells, n_connections)
 
     @property
     def n_records(self):
@@ -191,7 +190,7 @@ class TimeSeriesWriter:
         :data:`resim.io.well_series.STEP_VARIABLES`), or None. While another process holds
         the file open the record waits in :attr:`pending`.
         """
-        values = check_record(record, self.n_particles, self.n_wells)
+        values = check_record(record, self.n_particles, self.n_wells, self.n_connections)
         time_seconds = check_time(time_seconds)
         if steps is not None:
             steps = check_rows(steps, self.n_wells)

@@ -34,9 +34,9 @@ import numpy as np
 import xarray as xr
 
 from .guard import OutputError
-from .layout import (CHECKSUM_SPEC, COORDINATE_NAMES, RATE_SIGN, RECORD_VARIABLES,
-                     STATIC_VARIABLES, TIME_SPEC, WELL_SPEC, check_increasing, coordinate_spec,
-                     count_complete)
+from .layout import (CHECKSUM_SPEC, CONNECTION_VARIABLES, COORDINATE_NAMES, RATE_SIGN,
+                     RECORD_VARIABLES, STATIC_VARIABLES, TIME_SPEC, WELL_SPEC,
+                     WELL_STATIC_VARIABLES, check_increasing, coordinate_spec, count_complete)
 from .well_series import STEP_DIMENSION, STEP_TIME, STEP_VARIABLES
 
 CALENDAR = "proleptic_gregorian"
@@ -154,16 +154,21 @@ def _memory_type(dtype):
     return _MEMORY_TYPES[dtype]
 
 
-def create_file(path, positions, names, statics, attrs, extra, time_units=None):
+def create_file(path, positions, names, statics, attrs, extra, time_units=None,
+                well_statics=None, connections=None):
     """A new run file at ``path`` without records: particle positions (N, d) [m], well names
     (W,), static per-particle arrays, global attributes (strings) and more attributes of
     record variables (name -> dict); every record and step variable is created empty.
     ``time_units``: CF units of ``time`` and ``step_time`` (with the calendar
-    :data:`CALENDAR`), or None ("s")."""
+    :data:`CALENDAR`), or None ("s"). ``well_statics`` and ``connections``: the per-well and
+    per-connection static arrays (:data:`WELL_STATIC_VARIABLES`,
+    :data:`CONNECTION_VARIABLES`; the connections' count sizes ``connection``)."""
     n_particles, dimension = positions.shape
+    well_statics, connections = well_statics or {}, connections or {}
+    n_connections = len(next(iter(connections.values()))) if connections else 0
     with h5netcdf.File(path, "w") as f:
         f.dimensions = {"time": None, "particle": n_particles, "well": len(names),
-                        STEP_DIMENSION: None}
+                        "connection": n_connections, STEP_DIMENSION: None}
         f.attrs.update({"Conventions": "CF-1.8", "rate_sign_convention": RATE_SIGN, **attrs})
         time = _create_variable(f, "time", TIME_SPEC, dimension, fillvalue=np.nan)
         time.attrs["axis"] = "T"
@@ -175,6 +180,10 @@ def create_file(path, positions, names, statics, attrs, extra, time_units=None):
             _create_variable(f, axis, coordinate_spec(axis), dimension)[:] = column
         for name, values in statics.items():
             _create_variable(f, name, STATIC_VARIABLES[name], dimension)[:] = values
+        for name, values in well_statics.items():
+            _create_variable(f, name, WELL_STATIC_VARIABLES[name], dimension)[:] = values
+        for name, values in connections.items():
+            _create_variable(f, name, CONNECTION_VARIABLES[name], dimension)[:] = values
         for name, spec in RECORD_VARIABLES.items():
             variable = _create_variable(f, name, spec, dimension)
             variable.attrs.update(extra.get(name, {}))

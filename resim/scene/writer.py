@@ -24,8 +24,9 @@ import tomli_w
 from .. import __version__
 from ..effects import effect_class
 from ..fluids.relperm import CoreyRelPerm, TableRelPerm
+from .layered_field import LayeredField
 from .property_fields import (AnisotropicField, ConstantField, FileField, InclusionField,
-                              LayeredField, LognormalField)
+                              LognormalField)
 from .sampled_field import SampledField
 from .dates import CALENDAR_WORDS
 from .units import DIMENSIONS

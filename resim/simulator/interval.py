@@ -12,7 +12,7 @@ import numpy as np
 from ..effects import ADVECTION
 from .fluxes import operator_fluxes, recover_phase_fluxes
 from .transport import build_transport
-from .wells import external_terms
+from .well_phases import external_terms
 
 
 @dataclass

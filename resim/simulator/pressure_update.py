@@ -137,10 +137,10 @@ def _update_pressure(setup, state, consistent):
 def well_heads(setup, lam_w, lam_o):
     """The wells' connection heads (:func:`resim.simulator.wells.wellbore_heads`) at the
     phase mobilities (N,), or None without gravity (no code runs for them then)."""
-    gravity = next((e for e in setup.effects.effects if e.name == "gravity"), None)
-    if gravity is None or not any(w.potential_offsets is not None for w in setup.wells):
+    weight = setup.effects.wellbore_weight()
+    if weight is None or not any(w.potential_offsets is not None for w in setup.wells):
         return None
-    return wellbore_heads(setup.wells, lam_w, lam_o, gravity.water_density, gravity.oil_density)
+    return wellbore_heads(setup.wells, lam_w, lam_o, weight[1], weight[2])
 
 
 CONTROL_NAMES = {WellControl.RATE: "rate", WellControl.BHP: "bhp", WellControl.SHUT: "shut"}

@@ -17,7 +17,8 @@ from ..io.well_series import STEP_TIME, empty_rows
 from .schedule import pvi
 from .state import initial_state
 from .pressure_update import well_heads
-from .wells import connection_flows, external_terms, phase_rates, well_rates
+from .well_phases import connection_rates, external_terms, phase_rates
+from .wells import connection_flows, well_rates
 
 CONSERVATION = {
     True: "flux form: every particle's balance is a sum of face fluxes F_IJ = -F_JI, the well "
@@ -56,6 +57,7 @@ def record(setup, state, interval):
     if setup.effects.time_dependent and interval.transport is not None:
         rates, bhp, flows = wells_at_record_time(setup, state)
     water_rate, oil_rate = phase_rates(setup.wells, rates, fraction, flows)
+    connection_total, connection_water = connection_rates(setup.wells, rates, fraction, flows)
     liquid = water_rate + oil_rate
     cut = np.divide(water_rate, liquid, out=np.zeros_like(liquid),
                     where=(liquid > 0) & (water_rate >= 0))
@@ -71,6 +73,8 @@ def record(setup, state, interval):
         "well_water_rate": water_rate,
         "well_oil_rate": oil_rate,
         "well_bhp": bhp,
+        "connection_rate": connection_total,
+        "connection_water_rate": connection_water,
         "well_water_cut": cut,
         "well_cumulative_water": state.well_cumulative_water,
         "well_cumulative_oil": state.well_cumulative_oil,
@@ -101,7 +105,7 @@ class WellSteps:
     (:mod:`resim.io.well_series`): one row per transport step of the run itself (not the
     side steps to reports) with the rates the stepper integrated over it, and each well's
     water cut at the step's end (the fractional flow of its particles then, as the report
-    variable ``well_water_cut``).
+    variable ``well_water_cut``; a 3D well's weighted by its producing connections' flows).
 
     Rows are accepted in increasing time only: after a retry sends the run back
     (:meth:`discard_after`), the retraced steps up to the rows already taken are not added
@@ -115,18 +119,28 @@ class WellSteps:
         self.particles = np.concatenate([w.particles for w in wells] or [np.zeros(0, int)])
         self.weights = np.concatenate([w.weights for w in wells] or [np.zeros(0)])
         self.offsets = np.cumsum([0] + [w.particles.size for w in wells])[:-1]
+        self.by_drawdown = [k for k, w in enumerate(wells) if w.by_drawdown]
         self.rows = []
         self.taken = start_time     # [s] end of the last row taken (written)
 
-    def add(self, time, water, oil, bhp, controls, water_injected, saturation):
+    def add(self, time, water, oil, bhp, controls, water_injected, saturation, flows=None):
         """One step ending at ``time`` [s]: water and oil rates (W,) [m^3/s, + produced],
         BHP (W,) [Pa], controls (W,), water injected by its end [m^3], the saturation (N,)
-        at its end."""
+        at its end, the interval's connection flows (resim.simulator.wells.connection_flows;
+        None: the connections' own weights)."""
         if time <= (self.rows[-1][0] if self.rows else self.taken):
             return
         share = np.zeros(self.n_wells)
         if self.n_wells:
-            share = np.add.reduceat(self.weights * self.fractional_flow(
+            weights = self.weights
+            if flows is not None and self.by_drawdown:
+                weights = weights.copy()
+                for k in self.by_drawdown:
+                    producing = np.maximum(-flows[k], 0.0)
+                    if producing.sum() > 0:
+                        start = self.offsets[k]
+                        weights[start:start + producing.size] = producing / producing.sum()
+            share = np.add.reduceat(weights * self.fractional_flow(
                 saturation[self.particles]), self.offsets)
         cut = np.where((water + oil > 0) & (water >= 0), share, 0.0)
         self.rows.append((time, water, oil, bhp, np.array(controls, dtype=np.int32), cut,
@@ -258,6 +272,44 @@ def static_arrays(setup):
             "permeability": np.trace(setup.permeability, axis1=1, axis2=2) / d,
             "region": setup.cloud.region.astype(np.int32),
             "initial_water_saturation": setup.initial_saturation}
+
+
+def writer_tables(setup):
+    """The output's static tables and attributes, as arguments of
+    :class:`resim.io.netcdf.TimeSeriesWriter`: per particle, per well and per connection, the
+    variables' flag attributes and the time units."""
+    wells, connections = well_tables(setup)
+    return {"particle_attrs": static_arrays(setup), "variable_attrs": variable_attributes(),
+            "time_units": time_units(setup.case), "well_statics": wells,
+            "connections": connections}
+
+
+def well_tables(setup):
+    """(per-well, per-connection) static arrays of the output: the wells' positions (the top
+    of a 3D completion) and every well's connections (their well, particle, index [m^3] and
+    completed length [m])."""
+    points = [_well_point(setup, well) for well in setup.wells]
+    wells = {f"well_{axis}": np.array([p[k] for p in points], dtype=float)
+             for k, axis in enumerate("xyz"[:setup.cloud.dimension])}
+    connections = {
+        "connection_well": np.concatenate([np.full(w.particles.size, k, dtype=np.int32)
+                                           for k, w in enumerate(setup.wells)] or
+                                          [np.zeros(0, np.int32)]),
+        "connection_particle": np.concatenate([w.particles for w in setup.wells] or
+                                              [np.zeros(0, np.int64)]),
+        "connection_index": np.concatenate([w.connection_indices if w.by_drawdown else
+                                            w.index * w.weights for w in setup.wells] or
+                                           [np.zeros(0)]),
+        "connection_length": np.concatenate([w.connection_lengths if w.by_drawdown else
+                                             np.full(w.particles.size, setup.thickness)
+                                             for w in setup.wells] or [np.zeros(0)])}
+    return wells, connections
+
+
+def _well_point(setup, well):
+    if setup.cloud.dimension == 3:
+        return well.spec.completion(setup.case.model)[0]
+    return np.asarray(well.spec.position, dtype=float)
 
 
 def variable_attributes():

@@ -47,8 +47,7 @@ from .interrupts import RunInterrupted, stop_requests
 from .pressure_mode import run_pressure_only
 from .pressure_update import check_pressure_datum
 from .records import (WellSteps, global_attributes, interval_state_from_record, record,
-                      start_date_text, state_from_record, static_arrays, time_units,
-                      variable_attributes)
+                      start_date_text, state_from_record, writer_tables)
 from .run_checks import check_record
 from .schedule import pvi
 from .setup import build_setup
@@ -130,9 +129,8 @@ def _run_to_file(case, path, restart, overwrite, progress):
             creating = clock.perf_counter()
             attrs = {**global_attributes(case, setup), "run_fingerprint": encode(fingerprint)}
             writer = TimeSeriesWriter(path, setup.cloud.points, [w.name for w in setup.wells],
-                                      attrs, static_arrays(setup), overwrite=True,
-                                      variable_attrs=variable_attributes(),
-                                      write_every=WRITE_EVERY, time_units=time_units(case))
+                                      attrs, overwrite=True, write_every=WRITE_EVERY,
+                                      **writer_tables(setup))
             creating = clock.perf_counter() - creating
         timers = stepper.Timers(well_steps=WellSteps(setup, start_time=state.time))
         recorder = _Recorder(setup, writer, timers, controls, timeline)

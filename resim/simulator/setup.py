@@ -97,10 +97,11 @@ def build_setup(case):
     context = EffectContext(cloud, rock.porosity, rock.permeability, case.relperm, mobility)
     effects = build_effects(case.effects, context, case.mode)
     injected = float(mobility.water(np.array([mobility.highest]))[0])
-    gravity = next((e.vector for e in effects.effects if e.name == "gravity"), None)
+    weight = effects.wellbore_weight()
     wells = tuple(replace(well, injected_mobility=injected) if well.is_injector else well
                   for well in place_wells(case.wells, cloud, rock.permeability, thickness,
-                                          system.scheme.name, case.model, gravity,
+                                          system.scheme.name, case.model,
+                                          None if weight is None else weight[0],
                                           getattr(system.scheme, "faces", None)))
     pairs = None
     if effects.phase_form and case.mode != "pressure":

@@ -49,7 +49,7 @@ from .pressure_update import update_pressure
 from .run_checks import check_wells
 from .schedule import REPORT_TOLERANCE, end_time, next_target
 from .update_rules import update_due
-from .wells import phase_rates
+from .well_phases import phase_rates
 
 log = logging.getLogger("resim")
 
@@ -308,7 +308,7 @@ def take_step(setup, state, interval, dt, stable, mobilities, timers, stops=NEVE
     state.steps += 1
     if timers.well_steps is not None and not side:
         timers.well_steps.add(state.time, water, oil, interval.well_bhp, state.controls,
-                              state.water_injected, state.saturation)
+                              state.water_injected, state.saturation, interval.well_flows)
     _check_stop(stops, state, interval)
     return dt == requested
 

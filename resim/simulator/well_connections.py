@@ -61,12 +61,14 @@ ASPECT_STEPS = 4
 @dataclass(frozen=True, eq=False)
 class Connections:
     """particles (C,); lengths (C, 3) [m] of the trajectory in each, projected on the axes;
-    points (C, 3) [m] the mean point of the trajectory in each; indices (C,) [m^3]."""
+    points (C, 3) [m] the mean point of the trajectory in each; indices (C,) [m^3];
+    path_lengths (C,) [m] the length of the trajectory in each."""
 
     particles: np.ndarray
     lengths: np.ndarray
     points: np.ndarray
     indices: np.ndarray
+    path_lengths: np.ndarray
 
 
 def well_connections(cloud, path, permeability, radius, skin, scheme, where="well", faces=None,
@@ -77,25 +79,27 @@ def well_connections(cloud, path, permeability, radius, skin, scheme, where="wel
     a vertical completion through the one particle there. ``cells`` (C,): the particles of a
     well given by grid cells, whose path runs through their centres (:func:`cell_pieces`)."""
     if cells is not None:
-        particles, lengths, points = cell_pieces(path, cells)
+        particles, lengths, points, path_lengths = cell_pieces(path, cells)
     else:
-        particles, lengths, points = trajectory_pieces(cloud, path, faces)
+        particles, lengths, points, path_lengths = trajectory_pieces(cloud, path, faces)
     widths = particle_widths(cloud, particles, faces)
     indices = np.array([connection_index(permeability[p], length, width, radius, skin,
                                          cloud.smoothing_ratio, scheme, f"{where}, particle {p}")
                         for p, length, width in zip(particles, lengths, widths)])
-    return Connections(particles, lengths, points, indices)
+    return Connections(particles, lengths, points, indices, path_lengths)
 
 
 def trajectory_pieces(cloud, path, faces=None):
-    """(particles (C,), projected lengths (C, 3) [m], mean points (C, 3) [m]) of a polyline
-    (P, 3), in the order the trajectory meets them (faces: for a point path's cell height)."""
+    """(particles (C,), projected lengths (C, 3) [m], mean points (C, 3) [m], path lengths
+    (C,) [m]) of a polyline (P, 3), in the order the trajectory meets them (faces: for a
+    point path's cell height)."""
     path = np.asarray(path, dtype=float)
     tree = cKDTree(cloud.points / cloud.axis_scale)
     if path.shape[0] == 1:
         particle = int(tree.query(path[0] / cloud.axis_scale)[1])
         width = particle_widths(cloud, np.array([particle]), faces)[0]
-        return np.array([particle]), np.array([[0.0, 0.0, width[2]]]), path.copy()
+        return np.array([particle]), np.array([[0.0, 0.0, width[2]]]), path.copy(), \
+            np.array([width[2]])
     piece = PIECE_FRACTION * float(np.min(cloud.local_spacing * cloud.axis_scale.min()))
     starts, vectors = [], []
     for a, b in zip(path[:-1], path[1:]):
@@ -118,12 +122,14 @@ def trajectory_pieces(cloud, path, faces=None):
     weight = np.linalg.norm(vectors, axis=1)
     points = np.zeros((particles.size, 3))
     np.add.at(points, rows, middles * weight[:, None])
-    points /= np.bincount(rows, weights=weight)[:, None]
-    return particles.astype(np.int64), lengths, points
+    path_lengths = np.bincount(rows, weights=weight)
+    points /= path_lengths[:, None]
+    return particles.astype(np.int64), lengths, points, path_lengths
 
 
 def cell_pieces(path, cells):
-    """(particles (C,), projected lengths (C, 3) [m], points (C, 3) [m]) of a path (C + 2, 3)
+    """(particles (C,), projected lengths (C, 3) [m], points (C, 3) [m], path lengths (C,)
+    [m]) of a path (C + 2, 3)
     from the first cell's outer face through the C cells' centres to the last one's outer
     face (:func:`resim.scene.grid_deck.well_cells`): cell n takes the path from the midpoint
     before its centre (the first: the outer face) to the midpoint after it (the last: the
@@ -133,7 +139,9 @@ def cell_pieces(path, cells):
     before = np.vstack([path[:1], 0.5 * (centres[:-1] + centres[1:])])
     after = np.vstack([0.5 * (centres[:-1] + centres[1:]), path[-1:]])
     lengths = np.abs(centres - before) + np.abs(after - centres)
-    return np.asarray(cells, dtype=np.int64), lengths, centres.copy()
+    path_lengths = np.linalg.norm(centres - before, axis=1) + np.linalg.norm(after - centres,
+                                                                                axis=1)
+    return np.asarray(cells, dtype=np.int64), lengths, centres.copy(), path_lengths
 
 
 def particle_widths(cloud, particles, faces=None):

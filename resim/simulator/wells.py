@@ -1,4 +1,5 @@
-"""Wells as source terms: placement, connections, controls, rates and their phase split.
+"""Wells as source terms: placement, connections, controls and rates (their phase split:
+:mod:`resim.simulator.well_phases`).
 
 Sign convention: a well rate ``q`` [m^3/s] is positive when fluid enters the
 reservoir (injection) and negative for production; the output reports rates positive
@@ -73,6 +74,7 @@ class PlacedWell:
     injected_mobility: float | None = None   # [1/(Pa s)] an injector's fluid (water at 1 - S_or)
     connection_indices: np.ndarray | None = None
     potential_offsets: np.ndarray | None = None
+    connection_lengths: np.ndarray | None = None   # (C,) [m] the completion in each particle
 
     @property
     def particle(self):
@@ -152,20 +154,21 @@ class PlacedWell:
         return self.spec.allow_crossflow
 
 
-def place_wells(specs, cloud, permeability, thickness, scheme, model=None, gravity=None,
+def place_wells(specs, cloud, permeability, thickness, scheme, model=None, body_force=None,
                 faces=None):
     """Immutable :class:`PlacedWell` s of the case's wells.
 
     specs: :class:`resim.scene.case.Well` s; permeability (N, d, d) [m^2]; thickness H [m]
     (2D); scheme: the pressure scheme's name (the well index is calibrated on it); model:
-    the case's model (3D: the completions' defaults); gravity: the gravity vector (d,)
-    [m/s^2] of an active gravity effect, else None; faces: the flux form's virtual faces
+    the case's model (3D: the completions' defaults); body_force: g (d,) [m/s^2] of
+    the effect that weighs the wellbore's fluid (``ActiveEffects.wellbore_weight``), else
+    None; faces: the flux form's virtual faces
     (3D: the cells' widths), or None.
     """
     wells = []
     for k, spec in enumerate(specs):
         if cloud.dimension == 3:
-            wells.append(_place_3d(spec, cloud, permeability, scheme, model, gravity,
+            wells.append(_place_3d(spec, cloud, permeability, scheme, model, body_force,
                                    f"wells[{k}] ({spec.name!r})", faces))
             continue
         particle = nearest_particle(cloud, spec.position)
@@ -178,7 +181,7 @@ def place_wells(specs, cloud, permeability, thickness, scheme, model=None, gravi
     return wells
 
 
-def _place_3d(spec, cloud, permeability, scheme, model, gravity, where, faces):
+def _place_3d(spec, cloud, permeability, scheme, model, body_force, where, faces):
     """The :class:`PlacedWell` of a 3D well along its completion (module doc)."""
     cells = None
     if spec.by_cells:
@@ -188,12 +191,13 @@ def _place_3d(spec, cloud, permeability, scheme, model, gravity, where, faces):
     found = well_connections(cloud, path, permeability, spec.radius, spec.skin, scheme, where,
                              faces, cells)
     offsets = None
-    if gravity is not None:
+    if body_force is not None:
         datum = np.array([path[0, 0], path[0, 1], spec.datum_elevation(model)])
-        offsets = (found.points - datum) @ np.asarray(gravity, dtype=float)
+        offsets = (found.points - datum) @ np.asarray(body_force, dtype=float)
     total = float(found.indices.sum())
     return PlacedWell(spec, found.particles, found.indices / total, total,
-                      connection_indices=found.indices, potential_offsets=offsets)
+                      connection_indices=found.indices, potential_offsets=offsets,
+                      connection_lengths=found.path_lengths)
 
 
 def wellbore_heads(wells, lam_w, lam_o, water_density=None, oil_density=None):
@@ -365,74 +369,3 @@ def connection_flows(wells, controls, rates, bhp, pressure, total_mobility, fact
             flow = rate * well.weights
         flows.append(flow)
     return flows
-
-
-def phase_rates(wells, rates, fraction, flows=None):
-    """(water (W,), oil (W,)) [m^3/s], positive for production, of well rates (W,) [+ into
-    the reservoir] with the water fractional flow (N,) of the reservoir.
-
-    A 2D well's connection c carries w_c q: a producing well takes the fluid of its
-    particles (water fraction sum w_c f_c), an injector injects water, a producer that
-    cross-flows into the reservoir puts back its particles' fluid. A 3D well's connections
-    carry their ``flows`` (:func:`connection_flows`, required): a producing connection takes
-    its particle's fluid, an injector's injecting connection water, a producer's connection
-    that cross-flows puts back the mixture its producing connections take.
-    """
-    water = np.zeros(len(wells))
-    oil = np.zeros(len(wells))
-    for k, (well, rate) in enumerate(zip(wells, rates)):
-        if well.by_drawdown:
-            flow = _drawdown_flows(well, flows, k)
-            share = _connection_water_shares(well, flow, fraction)
-            water[k] = -float(flow @ share) + 0.0      # + 0.0: no negative zeros
-            oil[k] = -float(flow @ (1.0 - share)) + 0.0
-            continue
-        share = 1.0 if (rate > 0 and well.is_injector) else \
-            float(well.weights @ fraction[well.particles])
-        water[k] = -rate * share + 0.0
-        oil[k] = -rate * (1.0 - share) + 0.0
-    return water, oil
-
-
-def external_terms(wells, rates, fraction, n_particles, flows=None):
-    """(water entering (N,), total entering (N,), total leaving (N,)) [m^3/s] through the
-    wells' connections (flows as :func:`phase_rates`)."""
-    water_in = np.zeros(n_particles)
-    total_in = np.zeros(n_particles)
-    leaving = np.zeros(n_particles)
-    for k, (well, rate) in enumerate(zip(wells, rates)):
-        i = well.particles
-        if well.by_drawdown:
-            flow = _drawdown_flows(well, flows, k)
-            entering = np.maximum(flow, 0.0)
-            np.add.at(total_in, i, entering)
-            np.add.at(water_in, i, entering * _connection_water_shares(well, flow, fraction))
-            np.add.at(leaving, i, np.maximum(-flow, 0.0))
-            continue
-        flow = rate * well.weights
-        if rate > 0:
-            water_share = 1.0 if well.is_injector else fraction[i]
-            np.add.at(total_in, i, flow)
-            np.add.at(water_in, i, flow * water_share)
-        else:
-            np.add.at(leaving, i, -flow)
-    return water_in, total_in, leaving
-
-
-def _drawdown_flows(well, flows, k):
-    if flows is None:
-        raise ValueError(f"well {well.name!r} shares its rate between its connections by "
-                         "drawdown: its connection flows (connection_flows) are needed")
-    return flows[k]
-
-
-def _connection_water_shares(well, flow, fraction):
-    """(C,) the water fraction of each connection's flow of a 3D well (phase_rates doc)."""
-    own = fraction[well.particles]
-    producing = flow < 0
-    if well.is_injector:
-        return np.where(producing, own, 1.0)
-    if producing.any() and not producing.all():
-        mixed = float(flow[producing] @ own[producing] / flow[producing].sum())
-        return np.where(producing, own, mixed)
-    return own

@@ -20,7 +20,14 @@ def make_writer(path, dimension=2, **kwargs):
                                           "scheme": "consistent", "effects": ["wells"],
                                           "terms": 2},
                             particle_attrs={"volume": np.full(N_PARTICLES, 0.5),
-                                            "porosity": np.full(N_PARTICLES, 0.2)}, **kwargs)
+                                            "porosity": np.full(N_PARTICLES, 0.2)},
+                            connections=CONNECTIONS, **kwargs)
+
+
+CONNECTIONS = {"connection_well": np.array([0, 1, 1]), "connection_particle": np.array([0, 3, 4]),
+               "connection_index": np.array([1e-12, 2e-12, 3e-12]),
+               "connection_length": np.array([10.0, 10.0, 10.0])}
+"""One connection of the first well, two of the second."""
 
 
 def record(k):
@@ -46,6 +53,8 @@ def record(k):
         "interval_water_produced": 1.5 * k, "interval_water_released": 0.25 * k,
         "interval_cumulative_oil": 43.2 * k, "interval_time_steps": 5 * k,
         "interval_pressure_solves": 5 * k, "interval_nonlinear_iterations": 0,
+        "connection_rate": np.array([-1e-3, 5e-4, 5e-4 * k]),
+        "connection_water_rate": np.array([-1e-3, 0.0, 5e-4 * k]),
     }
 
 
@@ -59,7 +68,10 @@ def test_round_trip_values_units_and_dimensions(tmp_path):
             assert np.allclose(dataset["pressure"].values[k], record(k)["pressure"])
     dataset = open_results(path)
     assert dict(dataset.sizes) == {"time": 3, "particle": N_PARTICLES, "well": 2,
-                                   "well_step": 0}
+                                   "connection": 3, "well_step": 0}
+    for name, values in CONNECTIONS.items():
+        assert np.array_equal(dataset[name].values, values) and dataset[name].dims == \
+            ("connection",)
     assert np.allclose(dataset["time"].values, [0, DAY, 2 * DAY])
     assert list(dataset["well"].values) == WELLS
     assert np.allclose(dataset["x"].values, positions()[:, 0])
@@ -173,7 +185,8 @@ def time_extended_lengths(path, dimension="time"):
     with h5py.File(path, "r") as f:
         return {name: dataset.shape[0] for name, dataset in f.items()
                 if isinstance(dataset, h5py.Dataset) and dataset.maxshape[:1] == (None,) and
-                (name in steps) == (dimension == "well_step")}
+                (name in steps) == (dimension == "well_step") and
+                name not in ("well", "connection")}    # size-0 dimensions are resizable too
 
 
 def test_every_record_variable_has_the_time_dimensions_length(tmp_path):
@@ -231,7 +244,7 @@ def test_records_pending_behind_a_reader_are_written_in_one_open_in_order(tmp_pa
 def writer_values(k):
     from resim.io.layout import check_record
 
-    return check_record(record(k), N_PARTICLES, len(WELLS))
+    return check_record(record(k), N_PARTICLES, len(WELLS), len(CONNECTIONS["connection_well"]))
 
 
 # ---------------------------------------------------------------------------- per-step rows
@@ -355,7 +368,7 @@ def test_a_run_without_wells_keeps_no_wells(tmp_path):
                        + (0.1 * (2 * k + np.arange(1, 3)) * DAY if name == "step_time" else 0)
                        for name, spec in STEP_VARIABLES.items()})
     assert dict(open_results(path).sizes) == {"time": 3, "particle": N_PARTICLES, "well": 0,
-                                              "well_step": 6}
+                                              "connection": 0, "well_step": 6}
     assert_read_as_xarray_reads(path)
 
 

@@ -32,7 +32,8 @@ def test_every_shipped_case_loads_and_builds(path):
     case = load_case(path)
     cloud, rock = case.model.build(case.particles)
     d = case.model.dimension
-    assert 500 <= cloud.n_particles <= 5000
+    # a few thousand particles: quick to run (a 3D case needs its layers too)
+    assert 500 <= cloud.n_particles <= (5000 if d == 2 else 10000)
     assert rock.porosity.shape == (cloud.n_particles,)
     assert rock.permeability.shape == (cloud.n_particles, d, d)
     assert np.all((rock.porosity > 0) & (rock.porosity <= 1))
@@ -43,7 +44,8 @@ def test_every_shipped_case_loads_and_builds(path):
     box_volume = np.prod(case.model.geometry.lengths) * rock.thickness
     assert cloud.volumes.sum() * rock.thickness == pytest.approx(box_volume, rel=1e-9)
     for well in case.wells:
-        assert case.model.geometry.contains(well.position)
+        points = well.completion(case.model) if d == 3 else [well.position]
+        assert all(case.model.geometry.contains(point) for point in points)
     assert case.wells or case.boundary or {"gravity", "capillarity"} & set(case.effects)
     assert case.text == path.read_text() and case.path == path
     for name in case.effects:      # every named effect has its parameters

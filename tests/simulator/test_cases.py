@@ -44,7 +44,10 @@ def shrunk(path):
     if schedule.report_every_pvi is not None:
         schedule.report_every_pvi = 0.01
     else:
+        schedule.report_months = schedule.report_times = None
         schedule.report_every = schedule.end / 2 if schedule.end else schedule.report_every
+    schedule.events = [e for e in schedule.events
+                       if schedule.end is None or e.time < schedule.end]
     return case
 
 

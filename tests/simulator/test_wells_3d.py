@@ -153,7 +153,9 @@ def test_a_layered_reservoir_shares_the_rate_by_k_h(kv_kh, control):
 def test_trajectory_lengths_add_up_in_every_particle():
     cloud = resim.lattice([0, 0, 0], [100, 100, 30], 10.0, layout="cell")
     path = np.array([[5.0, 5.0, 25.0], [55.0, 45.0, 15.0], [95.0, 45.0, 15.0]])
-    particles, lengths, points = trajectory_pieces(cloud, path)
+    particles, lengths, points, path_lengths = trajectory_pieces(cloud, path)
+    assert path_lengths.sum() == pytest.approx(np.linalg.norm(np.diff(path, axis=0),
+                                                              axis=1).sum(), rel=1e-12)
     # every piece of the polyline given to one particle: projected lengths add up exactly
     total = np.abs(np.diff(path, axis=0)).sum(axis=0)
     assert np.allclose(lengths.sum(axis=0), total, rtol=1e-12)
@@ -247,6 +249,23 @@ def test_a_3d_flood_balances_water_and_volume_to_round_off(tmp_path, with_gravit
     assert np.abs(rates[1:].sum(axis=1)).max() <= 1e-9 * np.abs(rates[1:]).max()
     assert -rates[-1, 0] * DAY == pytest.approx(300.0, rel=1e-12)
     assert np.all(dataset["well_bhp"].values[1:, 0] > 125 * BAR)    # above the producers
+    # the connections: four per well (the 40 m column), their rates summing to the wells'
+    well_of = dataset["connection_well"].values
+    assert np.bincount(well_of).tolist() == [4, 4, 4]
+    assert np.allclose(dataset["connection_length"].values, 10.0, rtol=1e-12)
+    assert np.array_equal(dataset["z"].values[dataset["connection_particle"].values],
+                          np.tile([35.0, 25.0, 15.0, 5.0], 3))
+    for name, well_name in (("connection_rate", None), ("connection_water_rate",
+                                                        "well_water_rate")):
+        per_well = np.stack([np.bincount(well_of, weights=row, minlength=3)
+                             for row in dataset[name].values])
+        expected = rates if well_name is None else dataset[well_name].values
+        assert np.abs(per_well - expected).max() <= 1e-12 * np.abs(expected).max()
+    # the 500 mD layer (the second from the top) takes most of the injector's water
+    injected = -dataset["connection_rate"].values[-1, :4]
+    assert np.argmax(injected) == 1 and injected.sum() * DAY == pytest.approx(300.0)
+    assert dataset["well_x"].values.tolist() == [105.0, 5.0, 195.0]
+    assert dataset["well_z"].values.tolist() == [40.0, 40.0, 40.0]
 
 
 def test_a_column_at_rest_with_a_bhp_producer_at_its_hydrostatic_pressure_stays_at_rest(
