@@ -201,14 +201,21 @@ def _draw_line(axes, x, values, label, limits, sites):
 
 
 def _middle_layer(z):
-    """(N,) mask of the particles in a slab around the middle z plane, one layer thick.
-
-    The layer thickness is estimated as the z extent over N**(1/3) particles per column.
+    """(N,) mask of the particles of one layer at the middle z plane: of a layered cloud (at
+    most sqrt(N) distinct z), the particles at the z level nearest to the middle (two
+    levels equally near: either); else a slab one layer thick (the z extent over N**(1/3)
+    particles per column) around the particle nearest to it.
     """
+    extent = float(z.max() - z.min())
     middle = 0.5 * (z.min() + z.max())
-    thickness = (z.max() - z.min()) / max(round(z.size ** (1 / 3)), 1)
-    nearest = np.abs(z - middle).min()
-    return np.abs(z - middle) <= max(0.5 * thickness, nearest)
+    resolution = 1e-6 * max(extent, 1e-300)
+    levels = np.unique(np.round(z / resolution)) * resolution
+    if levels.size <= np.sqrt(z.size):
+        level = levels[np.argmin(np.abs(levels - middle))]
+        return np.abs(z - level) <= 2 * resolution
+    thickness = extent / max(round(z.size ** (1 / 3)), 1)
+    centre = z[np.argmin(np.abs(z - middle))]
+    return np.abs(z - centre) <= 0.5 * thickness
 
 
 def _time_title(dataset, record):
