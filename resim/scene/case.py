@@ -66,8 +66,10 @@ class Numerics:
     linear_solver: a name in resim.pressure.linear_solvers.SOLVERS; min_step, max_step [s];
     transport: "local-implicit" (default: the few particles that limit the explicit step,
     next to wells, are updated implicitly) or "explicit" (all under the global CFL limit);
-    transport_order: 1 (upwind) or 2 (limited midpoint reconstruction with SSP-RK2,
-    :mod:`resim.simulator.transport.second_order`; needs the conservative scheme's faces).
+    transport_order: 2 (limited pair reconstruction, one MUSCL-Hancock step per first-order
+    step, :mod:`resim.simulator.transport.second_order`; needs the conservative scheme's
+    faces) or 1 (upwind); None (default): 2 on the conservative scheme, 1 on a kernel
+    scheme (:attr:`order`).
     """
 
     scheme: str = "default"
@@ -78,8 +80,16 @@ class Numerics:
     min_step: float = DEFAULT_MIN_STEP
     max_step: float | None = None
     transport: str = "local-implicit"
-    transport_order: int = 1
+    transport_order: int | None = None
     mobility_change: float | None = 0.02
+
+    @property
+    def order(self):
+        """The transport order that runs: ``transport_order``, else 2 on the conservative
+        scheme's faces and 1 on a kernel scheme."""
+        if self.transport_order is not None:
+            return self.transport_order
+        return 2 if self.scheme in ("default", "conservative") else 1
 
     def validate(self, effects, mode, where="numerics"):
         """Ranges and names, then the rules of every effect in ``effects`` (names)."""
@@ -90,7 +100,8 @@ class Numerics:
                              "one: 'conservative' (the default) is the flux form it limits")
         _check_choice(self.linear_solver, SOLVERS, f"{where}.linear_solver")
         _check_choice(self.transport, TRANSPORTS, f"{where}.transport")
-        if isinstance(self.transport_order, bool) or self.transport_order not in ORDERS:
+        if self.transport_order is not None and (isinstance(self.transport_order, bool) or
+                                                 self.transport_order not in ORDERS):
             raise ValueError(f"{where}.transport_order: {self.transport_order!r} is not valid; "
                              "valid values: 1 (upwind), 2 (limited second order)")
         if self.transport_order == 2 and self.scheme not in ("default", "conservative"):

@@ -107,7 +107,7 @@ def build_setup(case):
     if effects.phase_form and case.mode != "pressure":
         pairs = pair_list(system, rock.permeability, thickness)
     stencil = None
-    if case.numerics.transport_order == 2 and case.mode != "pressure":
+    if case.numerics.order == 2 and case.mode != "pressure":
         stencil = pair_stencil(system.scheme, cloud.points)
     _hydrostatic_faces(case.boundary, cloud, scheme, dirichlet, effects, initial)
     level = 0.0

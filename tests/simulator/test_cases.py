@@ -143,8 +143,8 @@ def sweeps():
 
 def test_piston_breakthrough_approaches_the_classical_sweep(sweeps):
     first, second = ([v[1] for v in sweeps[order]] for order in (1, 2))
-    # measured (cell layout, 15 x 15, 30 x 30, 40 x 40), interpolated: order 1 0.498, 0.524,
-    # 0.540; order 2 0.604, 0.661, 0.672 (0.683 at 10 m). f = S is linear: nothing sharpens
+    # measured (cell layout, 15 x 15, 30 x 30, 40 x 40), interpolated: order 1 0.500, 0.530,
+    # 0.550; order 2 0.632, 0.683, 0.690 (0.696 at 10 m). f = S is linear: nothing sharpens
     # the contact front, so breakthrough comes early and upwinding converges slowly
     for values in (first, second):
         assert all(fine > coarse for coarse, fine in zip(values, values[1:])), values
