@@ -26,8 +26,10 @@ from pathlib import Path
 from .status import DONE, FAILED, RUNNING, is_finished, now, read_status, write_status
 
 ENGINE_CONFIG = {"distributed.worker.daemon": False,
-                 "distributed.scheduler.worker-ttl": None}
-"""dask settings of the study's own cluster."""
+                 "distributed.scheduler.worker-ttl": None,
+                 "distributed.worker.profile.enabled": False}
+"""dask settings of the study's own cluster. The workers' statistical profiler is off: it
+samples every thread's stack every 10 ms, taking the GIL from the member's run."""
 
 CONNECT_TIMEOUT = "10s"
 """How long a scheduler address is tried before the study is refused."""
