@@ -18,6 +18,7 @@ has (the run's own estimate, :func:`resim.scene.model.check_memory`).
 
 import os
 import socket
+import sys
 import time
 import traceback
 from dataclasses import replace
@@ -27,9 +28,14 @@ from .status import DONE, FAILED, RUNNING, is_finished, now, read_status, write_
 
 ENGINE_CONFIG = {"distributed.worker.daemon": False,
                  "distributed.scheduler.worker-ttl": None,
-                 "distributed.worker.profile.enabled": False}
+                 "distributed.worker.profile.enabled": False,
+                 "distributed.worker.multiprocessing-method":
+                     "fork" if sys.platform.startswith("linux") else "spawn"}
 """dask settings of the study's own cluster. The workers' statistical profiler is off: it
-samples every thread's stack every 10 ms, taking the GIL from the member's run."""
+samples every thread's stack every 10 ms, taking the GIL from the member's run. On Linux the
+workers are forked from the study's process, so they start with resim imported and its
+kernels loaded (a worker's first member: 1.1 s instead of 2.7-3.8 s); elsewhere they are
+spawned (fork is unsafe on macOS and absent on Windows)."""
 
 CONNECT_TIMEOUT = "10s"
 """How long a scheduler address is tried before the study is refused."""
