@@ -187,13 +187,7 @@ def read_well(table, dimension, where):
 def read_cell_indices(table, key, count, where):
     """A tuple of ``count`` 1-based cell indices ``table[key]``, or None."""
     values = table.get(key)
-    if values is None:
-        return None
-    if not isinstance(values, list) or len(values) != count or \
-            not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
-        raise ValueError(f"{where}.{key}: expected {count} whole numbers (1-based cell "
-                         f"indices), got {values!r}")
-    return tuple(values)
+    return None if values is None else _whole_numbers(values, count, f"{where}.{key}")
 
 
 def read_cell_list(table, where):
@@ -204,15 +198,16 @@ def read_cell_list(table, where):
     if not isinstance(values, list) or not values:
         raise ValueError(f"{where}.cells: expected a list of [i, j, k] cells (1-based), got "
                          f"{values!r}")
-    return tuple(_cell(cell, f"{where}.cells[{n}]") for n, cell in enumerate(values))
+    return tuple(_whole_numbers(cell, 3, f"{where}.cells[{n}]") for n, cell in enumerate(values))
 
 
-def _cell(cell, key):
-    if not isinstance(cell, list) or len(cell) != 3 or \
-            not all(isinstance(v, int) and not isinstance(v, bool) for v in cell):
-        raise ValueError(f"{key}: expected [i, j, k], three whole numbers (1-based), got "
-                         f"{cell!r}")
-    return tuple(cell)
+def _whole_numbers(values, count, key):
+    """A tuple of the ``count`` whole numbers (1-based cell indices) of ``values``."""
+    if not isinstance(values, list) or len(values) != count or \
+            not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        raise ValueError(f"{key}: expected {count} whole numbers (1-based cell indices), got "
+                         f"{values!r}")
+    return tuple(values)
 
 
 def read_trajectory(table, where):

@@ -249,9 +249,7 @@ def _numerics_table(numerics):
         "linear_solver": numerics.linear_solver,
         "min_step": quantity(numerics.min_step, "time"),
         "max_step": quantity(numerics.max_step, "time"),
-        "transport": numerics.transport,      # no order: the scheme's default (Numerics.order)
-        "transport_order": None if numerics.transport_order is None else
-        int(numerics.transport_order)})
+        "transport": numerics.transport, "transport_order": int(numerics.order)})
 
 
 def _initial_table(initial):

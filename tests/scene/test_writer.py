@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from resim.scene.case import Numerics
 from resim.scene.reader import load_case, loads_case
 from resim.scene.writer import case_to_toml
 
@@ -14,13 +15,17 @@ CASES = sorted((Path(__file__).resolve().parents[2] / "cases").glob("*.toml"))
 
 def assert_same(a, b, where="case"):
     """Every value of two cases equal, floats and arrays bit for bit (text, path, name
-    aside)."""
+    aside); a transport order left to the scheme's default is written as the order that runs."""
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         assert np.array_equal(np.asarray(a), np.asarray(b)), where
     elif dataclasses.is_dataclass(a):
         assert type(a) is type(b), where
+        derived = set()
+        if isinstance(a, Numerics) and a.transport_order is None:
+            assert b.transport_order == a.order and type(b.transport_order) is int, where
+            derived = {"transport_order"}
         for item in dataclasses.fields(a):
-            if item.name not in ("text", "path", "name"):
+            if item.name not in ("text", "path", "name", *derived):
                 assert_same(getattr(a, item.name), getattr(b, item.name), f"{where}.{item.name}")
     elif isinstance(a, dict):
         assert list(a) == list(b), where
