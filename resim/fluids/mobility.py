@@ -3,7 +3,8 @@
 Functions take a relative permeability model (:mod:`resim.fluids.relperm`), water
 saturations sw (N,) [-] and the viscosities mu_w, mu_o [Pa s]; mobilities are in
 1 / (Pa s). :class:`PhaseMobility` binds a model and two viscosities for a run and
-caches what the transport needs once (the largest f_w' and mobility slope, the f_w table).
+caches what the transport needs once (the largest f_w' and mobility slope, the f_w table and
+its secant bounds).
 """
 
 from dataclasses import dataclass
@@ -13,7 +14,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ..constants import SATURATION_TABLE_POINTS
-from .tables import uniform_table
+from .tables import secant_bounds, uniform_table
 from .validation import check_positive
 
 N_SAMPLES = 20001
@@ -132,3 +133,11 @@ class PhaseMobility:
         f(1 - S_or) = 1 hold exactly, so the implicit transport keeps the bounds exactly."""
         saturations, values = uniform_table(self.fractional_flow, self.lowest, self.highest)
         return saturations, np.maximum.accumulate(values)
+
+    @cached_property
+    def fractional_flow_secants(self):
+        """(up, down) (K,): the largest f_w secant slopes [-] from each point of
+        :attr:`fractional_flow_table` to a saturation above and below it
+        (:func:`resim.fluids.tables.secant_bounds`): the local CFL of the upwind
+        transport (:mod:`resim.simulator.transport.local_cfl`)."""
+        return secant_bounds(*self.fractional_flow_table)

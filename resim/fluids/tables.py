@@ -46,3 +46,26 @@ def table_lookup(s, table_s, table_v):
     k = int(position)
     w = position - k
     return (1.0 - w) * table_v[k] + w * table_v[k + 1]
+
+
+@numba.njit(cache=True)
+def secant_bounds(table_s, table_v):
+    """(up (K,), down (K,)): at every point k of a non-decreasing table the largest secant
+    slope to a point above, max over m > k of (v_m - v_k) / (s_m - s_k), and to a point
+    below, max over m < k of (v_k - v_m) / (s_k - s_m) (0 at the ends that have none).
+
+    For the table's piecewise linear function the secant from any s between two points to
+    any point above (below) is at most the larger ``up`` (``down``) of those two points: on
+    a linear piece a secant to a fixed point is monotone in s.
+    """
+    n = table_s.shape[0]
+    up = np.zeros(n)
+    down = np.zeros(n)
+    for k in range(n):
+        for m in range(k + 1, n):
+            slope = (table_v[m] - table_v[k]) / (table_s[m] - table_s[k])
+            if slope > up[k]:
+                up[k] = slope
+            if slope > down[m]:
+                down[m] = slope
+    return up, down

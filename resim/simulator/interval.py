@@ -86,14 +86,19 @@ def build_interval(setup, state, update):
     return interval
 
 
-def step_limit(setup, interval, saturation):
-    """(stable step [s], limiting particle, limiting effect name) at ``saturation`` (N,).
+def step_limit(setup, interval, saturation, mobilities=None):
+    """(stable step [s], limiting particle, limiting effect name) at ``saturation`` (N,)
+    (``mobilities``: the phase mobilities there, if known).
 
     The step obeys cfl * (the transport's ``cfl_factor``) / (sum of every active limit's
     rate) at every particle; the name is that of the largest share at the limiting particle.
     """
     transport = interval.transport
-    rates = {ADVECTION: transport.advection_rates}
+    advection = transport.advection_rates
+    if transport.local_cfl:
+        lam_w, lam_o = setup.mobility.phases(saturation) if mobilities is None else mobilities
+        advection = transport.advection_rates_at(saturation, lam_w / (lam_w + lam_o))
+    rates = {ADVECTION: advection}
     if transport.pairs is not None:
         rates.update(setup.effects.step_rates(transport.pairs, setup.pore_volume, saturation))
     total = sum(rates.values())

@@ -232,10 +232,10 @@ def _advance_free(setup, state, interval, until, timers, stops, on_report, writt
     numerics = setup.case.numerics
     max_step = numerics.max_step or np.inf
     start_mobility = setup.mobility.total(interval.start_saturation)
+    mobilities = setup.mobility.phases(state.saturation)
     while True:
         target, is_end = next_target(setup, state, interval.injection_rate, after=written)
-        mobilities = setup.mobility.phases(state.saturation)
-        stable = _stable_step(setup, interval, state)
+        stable = _stable_step(setup, interval, state, mobilities)
         # a reservoir at rest has no step limit: its step ends at the end of the run
         dt = min(stable, max_step, until - state.time,
                  max(end_time(setup, state, interval.injection_rate) - state.time, 0.0))
@@ -250,7 +250,9 @@ def _advance_free(setup, state, interval, until, timers, stops, on_report, writt
             at_event = _at(target, event) and not is_end
         take_step(setup, state, interval, dt, stable, mobilities, timers, stops,
                   snap=event if dt == event - state.time else None)
-        if update_due(setup, interval, state, start_mobility) or state.time >= until:
+        mobilities = setup.mobility.phases(state.saturation)    # the next step's, too
+        if update_due(setup, interval, state, start_mobility, mobilities) or \
+                state.time >= until:
             return None, written, at_event and state.time >= event
 
 
@@ -267,13 +269,16 @@ def _landed(setup, state, interval, target, stable, mobilities, timers, final=Fa
         take_step(setup, side, interval, target - side.time, stable, mobilities, timers,
                   landing=True, side=not final, snap=target)
         mobilities = setup.mobility.phases(side.saturation)
-        stable = _stable_step(setup, interval, side)
+        stable = _stable_step(setup, interval, side, mobilities)
     return side
 
 
-def _stable_step(setup, interval, state):
-    if setup.effects.saturation_dependent_limit:
-        stable, _, name = step_limit(setup, interval, state.saturation)
+def _stable_step(setup, interval, state, mobilities=None):
+    """The step limit [s] at the state (``mobilities``: the phase mobilities there, if
+    known): the interval's own unless an effect's limit or the transport's CFL rates depend
+    on the saturation."""
+    if setup.effects.saturation_dependent_limit or interval.transport.local_cfl:
+        stable, _, name = step_limit(setup, interval, state.saturation, mobilities)
         interval.limiting_effect = name
         return stable
     return interval.stable_step

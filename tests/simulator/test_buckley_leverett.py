@@ -140,7 +140,7 @@ def test_error_against_wall_time_is_recorded(study):
 
 
 @pytest.mark.parametrize("name", list(VISCOSITIES))
-def test_order_two_at_least_halves_the_l1_error_at_every_spacing(name):
+def test_order_two_lowers_the_l1_error_at_every_spacing(name):
     water_viscosity, oil_viscosity = VISCOSITIES[name]
     ratios = []
     for spacing in SPACINGS:
@@ -149,6 +149,9 @@ def test_order_two_at_least_halves_the_l1_error_at_every_spacing(name):
         ratios.append(first / second)
     print(f"{name}: L1 order 1 / order 2 at dx = {SPACINGS}: "
           + ", ".join(f"{r:.2f}" for r in ratios))
-    # measured: favourable 2.51, 2.42, 2.38; adverse 2.19, 2.70, 2.68 (one MUSCL-Hancock
-    # stage per step at the first-order step: the same steps, 1.0-1.2x the CPU time)
-    assert min(ratios) >= 2.0, ratios
+    # measured: favourable 1.53, 1.62, 1.56; adverse 1.69, 2.33, 2.34 (one MUSCL-Hancock
+    # stage per step at the first-order step). With the step of max f_w' the ratios were
+    # 2.38-2.70: the local CFL takes 15-30 % fewer steps here and sharpens the first-order
+    # shock (L1 1.2-1.9x lower), leaving order 2's about as it was; most of either error is
+    # the one column the shock sits in
+    assert min(ratios) >= 1.4, ratios

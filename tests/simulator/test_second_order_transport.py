@@ -201,6 +201,7 @@ def buckley_leverett_l1(order, spacing=2.0, report_pvi=0.25):
 
 def test_order_two_halves_the_buckley_leverett_error_at_the_shipped_spacing():
     first, second = buckley_leverett_l1(1), buckley_leverett_l1(2)
-    # measured at 2 m: 4.94e-3 and 1.63e-3 (ratio 3.03)
-    assert second < 0.4 * first
+    # measured at 2 m: 3.64e-3 and 1.49e-3 (ratio 2.45; 4.94e-3 and 1.63e-3 with the step
+    # of max f_w', before the local CFL sharpened the first-order front)
+    assert second < 0.45 * first
     assert second < 2e-3

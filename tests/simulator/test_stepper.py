@@ -81,7 +81,14 @@ def test_transport_reaches_its_target_exactly_and_conserves_water(setup_and_inte
     finally:
         setup.case.numerics.saturation_change = threshold
     assert reached and state.time == target
-    assert state.steps in (20, 21)      # 20 steps, plus a round-off remainder at most
+    if interval.transport.local_cfl:
+        # each step at the local limit of its start, never below max f_w''s (measured 16
+        # steps on the quarter five-spot, where max f_w' takes 20)
+        fixed = setup.case.numerics.cfl * interval.transport.cfl_factor / \
+            interval.transport.advection_rates.max()
+        assert 1 <= state.steps <= np.ceil(target / fixed * (1 + 1e-12)) + 1
+    else:
+        assert state.steps in (20, 21)      # 20 steps, plus a round-off remainder at most
     assert state.water_injected == pytest.approx(target * interval.injection_rate, rel=1e-13)
     # measured |balance| <= 1.1e-16 of the pore volume
     assert abs(water_balance(setup, state)) <= 1e-13 * setup.total_pore_volume

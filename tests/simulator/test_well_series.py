@@ -58,7 +58,7 @@ def flood():
 def test_the_series_has_a_row_per_step_with_units(flood):
     dataset, summary = flood
     n_steps = dataset.sizes["well_step"]
-    assert n_steps == summary.steps == 99          # no retried steps: one row each
+    assert n_steps == summary.steps == 64          # no retried steps: one row each
     for name, spec in STEP_VARIABLES.items():
         assert dataset[name].dims == spec.dimensions, name
         assert dataset[name].shape == ((n_steps, 2) if "well" in spec.dimensions else
@@ -187,7 +187,7 @@ def test_no_message_when_no_well_hits_a_limit(flood):
     _, summary = flood
     assert summary.well_limits == ()
     lines = summary.text().splitlines()
-    assert len(lines) == 3 and lines[-1].startswith("99 transport steps")
+    assert len(lines) == 3 and lines[-1].startswith("64 transport steps")
     assert not any("hit its" in line or "was shut" in line for line in lines)
 
 

@@ -7,7 +7,10 @@ gravity or capillarity). Each is built from an interval's pair fluxes and extern
 and gives (with ``numerics.transport_order = 2`` wrapped in
 :class:`~resim.simulator.transport.second_order.SecondOrderTransport`)
 
-* ``advection_rates`` (N,) [1/s]: the CFL rate of the advection;
+* ``advection_rates`` (N,) [1/s]: the CFL rate of the advection at max f_w', and
+  ``advection_rates_at(saturation, fraction)`` the rates of a step from there (the plain
+  form's local CFL, :mod:`~resim.simulator.transport.local_cfl`; ``local_cfl`` says if
+  they depend on the saturation);
 * ``advance(saturation, mobilities, fraction, dt)``: the
   :class:`~resim.simulator.transport.base.TransportStep` of one step;
 * ``implicit`` (the particles updated implicitly, possibly none), ``pairs`` (the pair list
@@ -44,7 +47,8 @@ def build_transport(setup, flux, external, expansion, pressure, factor, saturati
         local = setup.case.numerics.transport == "local-implicit"
         base = UpwindTransport(flux, water_source, total_source, outflow, setup.pore_volume,
                                expansion, derivative, pressure,
-                               setup.mobility.fractional_flow_table if local else None, local)
+                               setup.mobility.fractional_flow_table, local,
+                               setup.mobility.fractional_flow_secants)
     if setup.stencil is None:
         return base
     return SecondOrderTransport(base, setup.stencil, flux, setup.mobility)

@@ -27,6 +27,13 @@ class Transport:
     pairs = None
     cfl_factor = 1.0
     """The fraction of the first-order stable step this form may take."""
+    local_cfl = False
+    """True if the step's CFL rates depend on its saturation (:meth:`advection_rates_at`)."""
+
+    def advection_rates_at(self, saturation, fraction):
+        """(N,) the CFL rates of the advection [1/s] for a step from ``saturation`` with f_w
+        ``fraction`` (N,): here the interval's fixed ``advection_rates``."""
+        return self.advection_rates
 
     @property
     def external_outflow(self):

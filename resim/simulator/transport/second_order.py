@@ -70,6 +70,8 @@ class SecondOrderTransport(Transport):
         self.pairs = base.pairs
         self.implicit = base.implicit
         self.advection_rates = base.advection_rates
+        self.local_cfl = base.local_cfl
+        self.advection_rates_at = base.advection_rates_at
         self.total_flux = stencil.pair_values(flux.tocsr() if flux.has_sorted_indices
                                               else flux.tocsr().sorted_indices())
         explicit = np.ones(stencil.n_particles, dtype=np.bool_)

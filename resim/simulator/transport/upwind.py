@@ -34,6 +34,7 @@ import scipy.sparse as sp
 
 from ...fluids.tables import table_lookup
 from .base import Transport, TransportStep
+from .local_cfl import local_rates
 
 IMPLICIT_GAIN = 16.0
 """Explicit step gain sought by the local implicit step (see module docstring)."""
@@ -55,10 +56,12 @@ class UpwindTransport(Transport):
 
     def __init__(self, flux, water_source, total_source, external_outflow, pore_volume,
                  expansion, max_fractional_flow_derivative, pressure, fraction_table,
-                 local_implicit):
+                 local_implicit, secants=None):
         self.operator = transport_operator(flux, water_source, total_source, external_outflow,
                                            pore_volume, expansion)
         self.table = fraction_table
+        self.secants = secants if expansion is None else None
+        self.local_cfl = self.secants is not None
         rates = cfl_rates(self.operator, max_fractional_flow_derivative)
         self.implicit = np.zeros(0, dtype=np.int64)
         self.ordered = True
@@ -68,7 +71,17 @@ class UpwindTransport(Transport):
             rates = rates.copy()
             rates[self.implicit] = 0.0
         self.advection_rates = rates
-        """(N,) CFL rate of the advection [1/s] (zero at the implicit particles)."""
+        """(N,) CFL rate of the advection at max f_w' [1/s] (zero at the implicit particles):
+        the implicit set's measure, and the step's when there is no local CFL."""
+
+    def advection_rates_at(self, saturation, fraction):
+        """(N,) the CFL rates [1/s] of a step from ``saturation`` with f_w ``fraction`` (N,):
+        the local ones (:mod:`~resim.simulator.transport.local_cfl`) when ``secants`` were
+        given and the interval is incompressible, else :attr:`advection_rates`."""
+        if not self.local_cfl:
+            return self.advection_rates
+        return local_rates(self.operator, self.implicit, self.ordered, saturation, fraction,
+                           self.table, self.secants)
 
     def advance(self, saturation, mobilities, fraction, dt):
         """:class:`TransportStep` of one step dt [s] from ``saturation`` (N,) with f_w
