@@ -289,7 +289,7 @@ def worker_resim(args):
 # ----------------------------------------------------------------------------- open-DARTS worker
 
 DARTS_DT_FIRST = 0.01      # [day]
-DARTS_DT_MAX = 10.0        # [day] (the open-DARTS default)
+DARTS_DT_MAX = 10.0        # [day] (the open-DARTS default; --darts-dt-max, --reference-dt-max)
 DARTS_OBL_P_STEP = 5.0     # [bar] OBL grid; 1 bar and 1e-3 gave the same results 4x slower
 DARTS_OBL_Z_STEP = 5e-3
 DARTS_COMPRESSIBILITY = 1e-5   # [1/bar] both phases; rock 1e-6 1/bar (open-DARTS default)
@@ -309,7 +309,8 @@ def worker_darts(args):
         print(RESULT_MARKER + json.dumps({"missing": f"{type(error).__name__}: {error}"}), flush=True)
         return
     scenario = json.loads(args.scenario)
-    result = run_darts(scenario, args.spacing, args.report_every_pvi, END_PVI)
+    result = run_darts(scenario, args.spacing, args.report_every_pvi, END_PVI,
+                       args.darts_dt_max)
     result["peak_mb"] = peak_rss_mb()
     try:
         from importlib.metadata import version
@@ -320,7 +321,7 @@ def worker_darts(args):
     print(RESULT_MARKER + json.dumps(result), flush=True)
 
 
-def run_darts(scenario, spacing, report_every_pvi, end_pvi):
+def run_darts(scenario, spacing, report_every_pvi, end_pvi, dt_max=DARTS_DT_MAX):
     """The scenario in open-DARTS: structured grid, TPFA, fully implicit dead-oil physics.
 
     Same box, rock, fluids, Corey curves, wells (corner cells) and controls as the resim
@@ -402,7 +403,7 @@ def run_darts(scenario, spacing, report_every_pvi, end_pvi):
 
         def set_solver(self):
             self.ts_control.dt_first = DARTS_DT_FIRST
-            self.ts_control.dt_max = DARTS_DT_MAX
+            self.ts_control.dt_max = dt_max
             super().set_solver()
 
         def set_initial_conditions(self):
@@ -494,7 +495,8 @@ def run_darts(scenario, spacing, report_every_pvi, end_pvi):
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     step_pvi = [t * day * injection / pore_volume for t in step_days]
-    return {"n_side": nx, "cells": nx * ny, "init_s": init_seconds, "total_s": total,
+    return {"n_side": nx, "cells": nx * ny, "dt_max_day": dt_max, "init_s": init_seconds,
+            "total_s": total,
             "cpu_s": cpu, "steps": int(stats.n_timesteps_total),
             "wasted_steps": int(stats.n_timesteps_wasted), "newton": int(stats.n_newton_total),
             "linear": int(stats.n_linear_total),
@@ -565,6 +567,12 @@ def configuration_label(r):
 
 def ok_runs(runs):
     return [r for r in runs if "failed" not in r and "unavailable" not in r]
+
+
+def same_steps(darts_results):
+    """The open-DARTS runs at the common ``--darts-dt-max`` (a reference run with its own
+    time steps left out): those the time ratios and the same-resolution differences use."""
+    return [d for d in ok_runs(darts_results) if not d.get("reference")]
 
 
 # ----------------------------------------------------------------------------- work-precision
@@ -674,14 +682,15 @@ def comparison_table(results):
 
 
 def darts_table(darts_results):
-    headers = ["grid", "cells", "total s", "init s", "cpu s", "steps", "wasted", "newton its",
-               "linear its", "BT PVI", "BT step", "BT reports", "WC@1", "RF@1"]
+    headers = ["grid", "dt_max day", "cells", "total s", "init s", "cpu s", "steps", "wasted",
+               "newton its", "linear its", "BT PVI", "BT step", "BT reports", "WC@1", "RF@1"]
     rows = []
     for d in darts_results:
         if "failed" in d:
-            rows.append([grid_label(d["n_side"])] + ["-"] * 12 + [d["failed"][:70]])
+            rows.append([grid_label(d["n_side"])] + ["-"] * 13 + [d["failed"][:70]])
             continue
-        rows.append([grid_label(d["n_side"]), f"{d['cells']:,}", fmt(d["total_s"], ".2f"),
+        rows.append([grid_label(d["n_side"]), fmt(d.get("dt_max_day"), "g"), f"{d['cells']:,}",
+                     fmt(d["total_s"], ".2f"),
                      fmt(d["init_s"], ".2f"), fmt(d["cpu_s"], ".2f"), str(d["steps"]),
                      str(d["wasted_steps"]), str(d["newton"]), str(d["linear"]),
                      fmt(d["breakthrough_pvi"], ".4f"),
@@ -694,7 +703,7 @@ def darts_table(darts_results):
 def ratio_table(results, darts_results):
     """Per resolution: the open-DARTS time and, per resim configuration, its time, the ratio
     resim / open-DARTS and the differences resim - open-DARTS at the same resolution."""
-    peers = {d["n_side"]: d for d in ok_runs(darts_results)}
+    peers = {d["n_side"]: d for d in same_steps(darts_results)}
     configurations = list(dict.fromkeys((r["order"], r["transport"]) for r in results))
     by_key = {(r["order"], r["transport"], r["n_side"]): r for r in results}
     headers = ["grid", "open-DARTS s"]
@@ -764,7 +773,7 @@ def equal_error_table(rows_by_configuration):
 
 def target_lines(results, darts_results, equal_error):
     """PASS/FAIL of the issue's three targets, per resim configuration."""
-    peer = next((d for d in ok_runs(darts_results) if d["n_side"] == TARGET_SIDE), None)
+    peer = next((d for d in same_steps(darts_results) if d["n_side"] == TARGET_SIDE), None)
     lines = []
     for r in results:
         if r["n_side"] != TARGET_SIDE:
@@ -930,6 +939,13 @@ def parse_args(argv=None):
     parser.add_argument("--darts-python", default=None,
                         help="Python interpreter with open-DARTS installed (default: this one)")
     parser.add_argument("--no-darts", action="store_true", help="do not look for open-DARTS")
+    parser.add_argument("--darts-dt-max", type=float, default=DARTS_DT_MAX,
+                        help=f"longest open-DARTS time step [day] (default {DARTS_DT_MAX:g}, "
+                        "the open-DARTS default)")
+    parser.add_argument("--reference-dt-max", type=float, default=None,
+                        help="longest time step [day] of the open-DARTS reference run "
+                        "(default --darts-dt-max); a different value runs the reference "
+                        "separately, so its time-step error does not enter the errors")
     parser.add_argument("--case", default=DEFAULT_CASE, help="scene file (default the "
                         "quarter five-spot)")
     parser.add_argument("--blas-threads", type=int, default=1,
@@ -962,13 +978,17 @@ def progress(label, result, t0):
           f"{load_average()}", flush=True)
 
 
-def run_darts_at(args, side, length, scenario):
+def run_darts_at(args, side, length, scenario, dt_max=None):
+    """open-DARTS at ``side`` cells per side with time steps up to ``dt_max`` [day] (default
+    ``--darts-dt-max``)."""
+    dt_max = args.darts_dt_max if dt_max is None else dt_max
     t0 = time.perf_counter()
     result = {"n_side": side, "spacing_m": length / side,
-              **spawn(args, "darts", length / side, extra=("--scenario", scenario),
+              **spawn(args, "darts", length / side,
+                      extra=("--scenario", scenario, "--darts-dt-max", repr(dt_max)),
                       python=args.darts_python)}
     if "missing" not in result:
-        progress(f"open-DARTS {grid_label(side)}", result, t0)
+        progress(f"open-DARTS {grid_label(side)} (dt_max {dt_max:g} day)", result, t0)
     return result
 
 
@@ -1005,13 +1025,17 @@ def reference_runs(args, case, sides, length, orders_available):
             (max(sides) if args.quick else REFERENCE_SIDE)
         done = ok_runs(darts_results)
         if wanted == 0:
-            reference = max(done, key=lambda d: d["n_side"]) if done else None
-        else:
-            reference = next((d for d in done if d["n_side"] == wanted), None)
-            if reference is None and all(d["n_side"] != wanted for d in darts_results):
-                run = run_darts_at(args, wanted, length, scenario)
-                darts_results.append(run)
-                reference = None if "failed" in run else run
+            wanted = max((d["n_side"] for d in done), default=0)
+        reference = next((d for d in done if d["n_side"] == wanted), None)
+        own_steps = args.reference_dt_max not in (None, args.darts_dt_max)
+        if wanted and (own_steps or (reference is None and
+                                     all(d["n_side"] != wanted for d in darts_results))):
+            # the reference in its own run: a side not run yet, or finer time steps
+            run = run_darts_at(args, wanted, length, scenario,
+                               args.reference_dt_max if own_steps else None)
+            run["reference"] = True
+            darts_results.append(run)
+            reference = None if "failed" in run else run
     return results, darts_results, reference, missing
 
 
@@ -1052,7 +1076,8 @@ def print_reference_sections(args, results, darts_results, reference, missing):
         version = next((d.get("version") for d in darts_results if "version" in d), "?")
         print(f"open-DARTS {version}: structured grid, TPFA, fully implicit dead-oil physics, "
               f"OBL steps {DARTS_OBL_P_STEP:g} bar / {DARTS_OBL_Z_STEP:g}, dt_first "
-              f"{DARTS_DT_FIRST:g} day, dt_max {DARTS_DT_MAX:g} day, phase compressibility "
+              f"{DARTS_DT_FIRST:g} day, dt_max {args.darts_dt_max:g} day (the reference "
+              f"{args.reference_dt_max or args.darts_dt_max:g} day), phase compressibility "
               f"{DARTS_COMPRESSIBILITY:g} 1/bar, wells in the corner cells, run to each report "
               f"({args.report_every_pvi:g} PVI) and sampled there like resim, the producer's "
               "cut also after every converged time step (for BT); total = model "
@@ -1070,7 +1095,7 @@ def print_reference_sections(args, results, darts_results, reference, missing):
 
     equal_error = {}
     reference_label = "no reference" if reference is None else \
-        f"open-DARTS {grid_label(reference['n_side'])}"
+        f"open-DARTS {grid_label(reference['n_side'])} (dt_max {reference['dt_max_day']:g} day)"
     print(f"## Work-precision against {reference_label}\n")
     if reference is None:
         print("Needs an open-DARTS reference run "
@@ -1089,7 +1114,8 @@ def print_reference_sections(args, results, darts_results, reference, missing):
         print(f"Errors = |value - open-DARTS {grid_label(reference['n_side'])}| of the same "
               "quantity (BT read as above, both at their own time-step resolution); wall s as "
               "in the ratio table.\n")
-        peers = [d for d in darts_ok if d["n_side"] < reference["n_side"]]
+        peers = [d for d in darts_ok if d is not reference and (
+            d["n_side"] < reference["n_side"] or d["dt_max_day"] > reference["dt_max_day"])]
         for label, runs in by_configuration.items():
             equal_error[label] = equal_error_rows(runs, peers)
         print("### Equal-error time ratio\n")
