@@ -71,7 +71,7 @@ def test_quarter_five_spot_values_are_si():
     assert (case.particles.spacing, case.particles.layout) == (10.0, "cell")
     assert case.numerics.min_step == pytest.approx(1e-6 * DAY)
     assert (case.numerics.cfl, case.numerics.saturation_change) == (0.9, 0.5)
-    assert (case.numerics.mobility_change, case.numerics.order) == (0.02, 2)
+    assert (case.numerics.mobility_change, case.numerics.order) == (0.01, 2)
     assert case.initial.water_saturation == 0.1 and case.initial.pressure == 150 * BAR
     cloud, rock = case.model.build(case.particles)
     assert cloud.n_particles == 3600
