@@ -72,7 +72,7 @@ def local_rates(operator, implicit, ordered, saturation, fraction, table, secant
 @numba.njit(cache=True)
 def implicit_ranges(implicit, indptr, indices, data, saturation, is_implicit, water_source,
                     total_source, lowest, highest, ordered, low, high):
-    """[low, high] (N,, written at the implicit particles only) that each implicit particle's
+    """[low, high] (N,), written at the implicit particles only, that each implicit particle's
     backward-Euler value stays in (inflow CSR indptr, indices, data [m^3/s]; the module
     docstring), widened by :data:`MARGIN`; the whole [lowest, highest] when not ``ordered``."""
     for k in range(implicit.shape[0]):
