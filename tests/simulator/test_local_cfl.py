@@ -5,25 +5,20 @@ five-spot at 20 m it takes half the steps of max f_w' and keeps bounds and balan
 
 import numpy as np
 import pytest
+from random_flow import random_pressure_flow
 
 import resim
 from resim.fluids.mobility import PhaseMobility
 from resim.fluids.relperm import CoreyRelPerm
 from resim.fluids.tables import secant_bounds
-from resim.pressure.system import PressureSystem, build_scheme
-from resim.simulator.faces import face_conditions
-from resim.simulator.fluxes import recover_fluxes
 from resim.simulator.transport import local_cfl
 from resim.simulator.transport.upwind import (
     advance,
     cfl_rates,
     implicit_set,
-    transport_operator,
     upwind_ordered,
 )
 
-THICKNESS, POROSITY = 10.0, 0.2
-RATE = 2e-3                                   # [m^3/s]
 COREY = CoreyRelPerm(0.1, 0.1, 2.0, 2.0)
 MOBILITY = PhaseMobility(COREY, 1e-3, 5e-3)
 
@@ -32,25 +27,7 @@ MOBILITY = PhaseMobility(COREY, 1e-3, 5e-3)
 def flow():
     """Random-pressure fluxes on a jittered cloud (they circulate every way), balanced for
     an injector and a producer: the operator and the pressure."""
-    cloud = resim.perturbed_lattice([0.0, 0.0], [200.0, 200.0], 10.0, 0.25, seed=5)
-    n = cloud.n_particles
-    scheme = build_scheme("consistent", cloud)
-    dirichlet, flux, _ = face_conditions([], cloud, THICKNESS, scheme)
-    system = PressureSystem(cloud, scheme, dirichlet, flux)
-    matrix = system.full_matrix(np.broadcast_to(1e-10 * np.eye(2), (n, 2, 2)).copy())
-    bulk = cloud.volumes * THICKNESS
-    pressure = 1e7 + 2e4 * np.random.default_rng(7).standard_normal(n)
-    injector = int(np.argmin(np.linalg.norm(cloud.points - [40.0, 40.0], axis=1)))
-    producer = int(np.argmin(np.linalg.norm(cloud.points - [160.0, 150.0], axis=1)))
-    net = np.zeros(n)
-    net[injector], net[producer] = RATE, -RATE
-    fluxes = recover_fluxes(matrix, pressure, bulk, net, np.zeros(n, bool), "direct")
-    water = np.zeros(n)
-    water[injector] = RATE
-    outflow = np.zeros(n)
-    outflow[producer] = RATE
-    return transport_operator(fluxes.flux, water, water.copy(), outflow, POROSITY * bulk), \
-        pressure
+    return random_pressure_flow()
 
 
 def _implicit(operator, pressure):

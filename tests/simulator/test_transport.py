@@ -8,17 +8,12 @@ saturations stay in [swc, 1 - sor] and water volume is conserved to round-off.
 
 import numpy as np
 import pytest
+from random_flow import RATE, random_pressure_flow
 
-import resim
 from resim.fluids import mobility as rp
 from resim.fluids.relperm import CoreyRelPerm
-from resim.pressure.system import PressureSystem, build_scheme
-from resim.simulator.faces import face_conditions
-from resim.simulator.fluxes import recover_fluxes
-from resim.simulator.transport.upwind import advance, cfl_rates, transport_operator
+from resim.simulator.transport.upwind import advance, cfl_rates
 
-THICKNESS, POROSITY = 10.0, 0.2
-RATE = 2e-3                                   # [m^3/s]
 COREY = CoreyRelPerm(0.1, 0.1, 2.0, 2.0)
 WATER_VISCOSITY, OIL_VISCOSITY = 1e-3, 5e-3   # [Pa s]
 BOUND = 1e-10
@@ -27,24 +22,7 @@ BOUND = 1e-10
 @pytest.fixture(scope="module")
 def operator():
     """Transport operator of random-pressure fluxes balanced for an injector and a producer."""
-    cloud = resim.perturbed_lattice([0.0, 0.0], [200.0, 200.0], 10.0, 0.25, seed=5)
-    n = cloud.n_particles
-    scheme = build_scheme("consistent", cloud)
-    dirichlet, flux, _ = face_conditions([], cloud, THICKNESS, scheme)
-    system = PressureSystem(cloud, scheme, dirichlet, flux)
-    matrix = system.full_matrix(np.broadcast_to(1e-10 * np.eye(2), (n, 2, 2)).copy())
-    bulk = cloud.volumes * THICKNESS
-    pressure = 1e7 + 2e4 * np.random.default_rng(7).standard_normal(n)
-    injector = int(np.argmin(np.linalg.norm(cloud.points - [40.0, 40.0], axis=1)))
-    producer = int(np.argmin(np.linalg.norm(cloud.points - [160.0, 150.0], axis=1)))
-    net = np.zeros(n)
-    net[injector], net[producer] = RATE, -RATE
-    fluxes = recover_fluxes(matrix, pressure, bulk, net, np.zeros(n, bool), "direct")
-    water = np.zeros(n)
-    water[injector] = RATE
-    outflow = np.zeros(n)
-    outflow[producer] = RATE
-    return transport_operator(fluxes.flux, water, water.copy(), outflow, POROSITY * bulk)
+    return random_pressure_flow()[0]
 
 
 def stable_step(operator, max_fractional_flow_derivative, cfl):
