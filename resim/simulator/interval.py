@@ -36,6 +36,7 @@ class Interval:
     oil_injection_rate: float = 0.0  # oil entering from outside [m^3/s] (a cross-flowing
                                      # producer, a pressure face taking fluid in)
     start_state: object = None   # the State the update was solved at (a restart's start)
+    consistent: bool = False     # solved with consistent upwinding (pressure_interval)
     well_flows: list = None      # per well its connection flows (C,) [m^3/s], summing to
                                  # well_rates (resim.simulator.wells.connection_flows)
     wells: tuple = ()            # the PlacedWells in force over the interval (after the

@@ -27,8 +27,9 @@ backward-Euler steps that end at report times, and its transport lands on them
 
 A failed sub-step (non-finite or out-of-bounds saturation) is retried with half the step
 and logged with the limiting particle; a failed pressure update sends the run back to the
-start of the interval (the whole state, well controls included) with half its length.
-Below ``numerics.min_step`` the run stops with :class:`SimulationError`, after the records
+start of the interval (the whole state, well controls included) with half its length, the
+interval's pressure solved again there (its transport is let go before each update, whose
+peak memory it would add to). Below ``numerics.min_step`` the run stops with :class:`SimulationError`, after the records
 already written. The stepper is the only writer of the :class:`~resim.simulator.state.State`.
 """
 
@@ -75,7 +76,7 @@ def pressure_interval(setup, state, consistent=False):
     release_freed_memory()
     update = update_pressure(setup, state, consistent)
     interval = build_interval(setup, state, update)
-    interval.start_state = start_state
+    interval.start_state, interval.consistent = start_state, consistent
     check_wells(interval.wells, interval.well_rates, interval.well_bhp, state.time)
     state.pressure_solves += update.solves
     state.nonlinear_iterations += update.nonlinear_iterations
@@ -172,6 +173,7 @@ def _run_free(setup, state, on_report, timers, progress, stops, written, timelin
             if final is not None:
                 return final
             fired = timeline.fire(state)
+            interval.transport = None     # its memory goes to the update; rebuilt if it fails
             updated, limit = _next_interval(timeline.setup_at(state.events_fired), state,
                                             saved, timers, consistent=bool(fired))
             if updated is not None:
@@ -180,6 +182,9 @@ def _run_free(setup, state, on_report, timers, progress, stops, written, timelin
                     _report(state, interval, on_report)
                     written = state.time
                 break
+            start_state = interval.start_state    # the interval again, solved where it began
+            interval = _timed_interval(timeline.setup_at(start_state.events_fired),
+                                       start_state.copy(), timers, interval.consistent)
             state = _retried(state, saved, timers)
         if progress is not None:
             progress(state, interval)
