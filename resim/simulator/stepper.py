@@ -29,8 +29,9 @@ A failed sub-step (non-finite or out-of-bounds saturation) is retried with half 
 and logged with the limiting particle; a failed pressure update sends the run back to the
 start of the interval (the whole state, well controls included) with half its length, the
 interval's pressure solved again there (its transport is let go before each update, whose
-peak memory it would add to). Below ``numerics.min_step`` the run stops with :class:`SimulationError`, after the records
-already written. The stepper is the only writer of the :class:`~resim.simulator.state.State`.
+peak memory it would add to). Below ``numerics.min_step`` the run stops with
+:class:`SimulationError`, after the records already written. The stepper is the only writer
+of the :class:`~resim.simulator.state.State`.
 """
 
 import logging

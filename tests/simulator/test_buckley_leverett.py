@@ -78,7 +78,7 @@ def numerical_front(x, saturation, level):
 def study(request):
     water_viscosity, oil_viscosity = VISCOSITIES[request.param]
     rows = []
-    for spacing in SPACINGS:       # the upwind scheme's convergence (order 2: the halves test)
+    for spacing in SPACINGS:       # the upwind scheme's convergence (order 2: the ratio test)
         dataset, summary, wall = run_channel(spacing, water_viscosity, oil_viscosity, order=1)
         l1, front, mismatch = compare(dataset, water_viscosity, oil_viscosity)
         rows.append((spacing, l1, front, mismatch, wall, dataset, summary))

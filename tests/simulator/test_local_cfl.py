@@ -75,8 +75,8 @@ def test_a_step_at_the_local_limit_is_a_convex_combination(flow, kind):
     saturation = _saturations(kind, explicit.size, rng)
     for _ in range(60):
         fraction = MOBILITY.fractional_flow(saturation)
-        rates = local_cfl.local_rates(operator, implicit, ordered, saturation, fraction, table,
-                                      secants)
+        rates = local_cfl.local_rates(operator, implicit, ~explicit, ordered, saturation,
+                                      fraction, table, secants)
         assert np.all(rates >= 0) and np.all(rates[implicit] == 0)
         dt = 1.0 / rates.max() if rates.max() > 0 else 10 * global_step   # cfl = 1
         new = advance(operator, saturation, fraction.copy(), dt, implicit, table, ordered)
@@ -99,7 +99,9 @@ def test_kernels_match_their_plain_twins(flow):
     saturation = _saturations("plateaus", operator.pore_volume.size, np.random.default_rng(8))
     fraction = MOBILITY.fractional_flow(saturation)
     table, (up, down) = MOBILITY.fractional_flow_table, MOBILITY.fractional_flow_secants
-    ours = local_cfl.local_rates(operator, implicit, ordered, saturation, fraction, table,
+    mask = np.zeros(saturation.size, bool)
+    mask[implicit] = True
+    ours = local_cfl.local_rates(operator, implicit, mask, ordered, saturation, fraction, table,
                                  (up, down))
     inflow, table_s = operator.inflow, table[0]
     low, high = {}, {}

@@ -45,19 +45,19 @@ MARGIN = 1e-7
 table (5e-8 off the curve), so its value may leave the range by that much."""
 
 
-def local_rates(operator, implicit, ordered, saturation, fraction, table, secants):
+def local_rates(operator, implicit, is_implicit, ordered, saturation, fraction, table,
+                secants):
     """(N,) the CFL rates r_I [1/s] of the module docstring (zero at the implicit particles).
 
     operator: the interval's :class:`~resim.simulator.transport.upwind.TransportOperator`;
-    implicit: the implicit particles, upwind first; ordered: True if each receives from
-    earlier ones only; saturation, fraction (N,): S_w and f_w at the step's start; table:
-    the f_w table (saturations (K,), values (K,)); secants: its (up (K,), down (K,)).
+    implicit: the implicit particles, upwind first, and is_implicit (N,) bool their mask;
+    ordered: True if each receives from earlier ones only; saturation, fraction (N,): S_w
+    and f_w at the step's start; table: the f_w table (saturations (K,), values (K,));
+    secants: its (up (K,), down (K,)).
     """
     inflow = operator.inflow
     n = saturation.size
     table_s = table[0]
-    is_implicit = np.zeros(n, dtype=np.bool_)
-    is_implicit[implicit] = True
     low, high = np.empty(n), np.empty(n)
     implicit_ranges(implicit, inflow.indptr, inflow.indices, inflow.data, saturation,
                     is_implicit, operator.water_source, operator.total_source, table_s[0],

@@ -70,6 +70,8 @@ class UpwindTransport(Transport):
             self.ordered = upwind_ordered(self.implicit, self.operator.inflow)
             rates = rates.copy()
             rates[self.implicit] = 0.0
+        self.is_implicit = np.zeros(rates.size, dtype=np.bool_)
+        self.is_implicit[self.implicit] = True
         self.advection_rates = rates
         """(N,) CFL rate of the advection at max f_w' [1/s] (zero at the implicit particles):
         the implicit set's measure, and the step's when there is no local CFL."""
@@ -80,8 +82,8 @@ class UpwindTransport(Transport):
         given and the interval is incompressible, else :attr:`advection_rates`."""
         if not self.local_cfl:
             return self.advection_rates
-        return local_rates(self.operator, self.implicit, self.ordered, saturation, fraction,
-                           self.table, self.secants)
+        return local_rates(self.operator, self.implicit, self.is_implicit, self.ordered,
+                           saturation, fraction, self.table, self.secants)
 
     def advance(self, saturation, mobilities, fraction, dt):
         """:class:`TransportStep` of one step dt [s] from ``saturation`` (N,) with f_w
