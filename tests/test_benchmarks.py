@@ -20,7 +20,7 @@ SMOKE = {
     "pressure_update_cost.py": (["--spacing", "60", "--end-pvi", "0.05"], "| assembly |"),
     "pressure_updates.py": (["--spacing", "60", "--end-pvi", "0.1", "--tolerances", "0.02,0.1"],
                             "| mobility_change |"),
-    "impes_reference.py": (["--quick", "--no-darts"], "## Work-precision"),
+    "impes_reference.py": (["--quick", "--no-darts", "--sides", "10"], "## Work-precision"),
     "effects_cost.py": (["--smoke"], "| pressure-dependence | with (newton) |"),
     "nonlinear_methods.py": (["--spacing", "60", "--end-pvi", "0.05"], "Newton / Picard"),
     "heterogeneous_peer.py": (["--smoke"], "## Producers (one row per resolution, producer and "
